@@ -1,0 +1,203 @@
+"""Imitation of ORCA: the value network first learns the returns of an ORCA-walking ego (CrowdNav).
+
+Value targets are CrowdNav's: ``value_t = sum_{k >= t} gamma ** ((k - t) * dt * v_pref) * r_k``,
+so a clean success reached at the last step gives ``gamma ** (t_remaining * v_pref)``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+import torch
+from stable_baselines3.common.logger import Logger
+from torch import nn
+
+from attention_rl.features import FeatureSpec
+from attention_rl.memory import ReplayMemory
+from attention_rl.networks import ValueNetwork
+from attention_rl.obs import observation_features
+
+
+@dataclass
+class ImitationConfig:
+    """Mirrored by conf/algo/*.yaml (imitation part)."""
+
+    episodes: int = 3000
+    epochs: int = 50
+    lr: float = 0.01
+    optimizer: str = "adam"  # "adam" or "sgd" (CrowdNav uses SGD with momentum)
+    momentum: float = 0.9  # SGD only
+    batch_size: int = 100
+    gamma: float = 0.9
+    seed: int = 0
+    log_every_epochs: int = 1
+
+
+@dataclass
+class Episode:
+    observations: list[dict[str, np.ndarray]]  # T + 1
+    rewards: np.ndarray  # (T,)
+    events: list[str]  # (T,) info["event"] of each step
+    discomfort: np.ndarray  # (T,) bool
+    terminated: bool
+    truncated: bool
+    time_step: float
+    v_pref: float
+
+    @property
+    def event(self) -> str:
+        return self.events[-1] if self.events else "running"
+
+    @property
+    def steps(self) -> int:
+        return len(self.rewards)
+
+
+def env_time_step(env: Any) -> float:
+    """The env's dt (CrowdEnv.config.time_step), also through gymnasium wrappers."""
+    base = getattr(env, "unwrapped", env)
+    return float(base.config.time_step)
+
+
+def step_discount(gamma: float, time_step: float, v_pref: float) -> float:
+    """CrowdNav's per-step discount gamma ** (dt * v_pref): discounting per meter walked at v_pref."""
+    return float(gamma ** (time_step * v_pref))
+
+
+def discounted_returns(rewards: np.ndarray, discount: float) -> np.ndarray:
+    """value_t = sum_{k >= t} discount ** (k - t) * r_k, vectorised (a reverse cumulative sum)."""
+    r = np.asarray(rewards, np.float64)
+    T = r.shape[0]
+    if T == 0:
+        return np.zeros(0, np.float64)
+    k = np.arange(T)
+    lag = k[None, :] - k[:, None]  # (t, k): k - t
+    powers = np.where(lag >= 0, float(discount) ** np.maximum(lag, 0), 0.0)
+    return powers @ r
+
+
+def discounted_return(rewards: np.ndarray, discount: float) -> float:
+    """Episode's cumulative discounted reward from t = 0 (CrowdNav's evaluation metric)."""
+    r = np.asarray(rewards, np.float64)
+    return float(np.sum(r * float(discount) ** np.arange(r.shape[0])))
+
+
+def demonstration_episode(env: Any, seed: int | None) -> Episode:
+    """One episode in which the ego walks by ORCA (env.demonstrator_velocity via env.step_velocity)."""
+    base = getattr(env, "unwrapped", env)
+    obs, _ = env.reset(seed=seed)
+    observations, rewards, events, discomfort = [obs], [], [], []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        obs, reward, terminated, truncated, info = base.step_velocity(base.demonstrator_velocity())
+        observations.append(obs)
+        rewards.append(float(reward))
+        events.append(str(info.get("event", "running")))
+        discomfort.append(bool(info.get("discomfort", False)))
+    return Episode(observations, np.asarray(rewards, np.float32), events, np.asarray(discomfort, bool),
+                   bool(terminated), bool(truncated), env_time_step(env), float(observations[0]["ego"][7]))
+
+
+def episode_seed(base_seed: int, index: int, stream: int = 0) -> int:
+    """Independent env seed per (run seed, stream, episode) so resumed runs replay the same scenes."""
+    return int(np.random.SeedSequence([int(base_seed), int(stream), int(index)]).generate_state(1)[0])
+
+
+DEMO_STREAM = 1  # seed streams: demonstrations, RL episodes, evaluation never share scenes
+RL_STREAM = 2
+EVAL_STREAM = 3
+
+
+def collect_demonstrations(env: Any, episodes: int, memory: ReplayMemory, gamma: float, seed: int = 0
+                           ) -> dict[str, float]:
+    """Run ``episodes`` ORCA episodes into ``memory`` (with Monte-Carlo values); return their stats."""
+    counts = {"success": 0, "collision": 0, "timeout": 0}
+    steps = 0
+    for e in range(episodes):
+        ep = demonstration_episode(env, episode_seed(seed, e, DEMO_STREAM))
+        disc = step_discount(gamma, ep.time_step, ep.v_pref)
+        values = discounted_returns(ep.rewards, disc)
+        memory.push_episode(ep.observations, ep.rewards, ep.terminated, disc, values)
+        counts[ep.event] = counts.get(ep.event, 0) + 1
+        steps += ep.steps
+    n = max(episodes, 1)
+    return {"demo_episodes": float(episodes), "demo_steps": float(steps),
+            **{f"demo_{k}_rate": v / n for k, v in counts.items()}}
+
+
+def make_optimizer(params, name: str, lr: float, momentum: float = 0.9) -> torch.optim.Optimizer:
+    """Adam or SGD with momentum; ``foreach`` (one kernel over all parameter tensors) is ~3x faster
+    than the per-tensor default on CPU for these small networks."""
+    if name == "adam":
+        return torch.optim.Adam(params, lr=lr, foreach=True)
+    if name == "sgd":
+        return torch.optim.SGD(params, lr=lr, momentum=momentum, foreach=True)
+    raise ValueError(f"optimizer must be 'adam' or 'sgd', got {name!r}")
+
+
+def value_loss(net: ValueNetwork, obs: Mapping[str, torch.Tensor], targets: torch.Tensor,
+               spec: FeatureSpec) -> torch.Tensor:
+    values, _ = net(observation_features(obs, spec, drop_absent=True).compact())
+    return nn.functional.mse_loss(values.squeeze(-1), targets)
+
+
+def imitation_epoch(net: ValueNetwork, memory: ReplayMemory, optimizer: torch.optim.Optimizer,
+                    batch_size: int, rng: np.random.Generator, spec: FeatureSpec) -> float:
+    """One pass over the demonstrations in memory (shuffled minibatches); mean MSE."""
+    have = np.flatnonzero(~np.isnan(memory.data["value"][: len(memory)]))
+    if have.size == 0:
+        raise ValueError("no demonstration transitions (with Monte-Carlo values) in memory")
+    order = rng.permutation(have)
+    net.train()
+    total, n = 0.0, 0
+    for a in range(0, order.size, batch_size):
+        b = memory.batch(order[a:a + batch_size])
+        loss = value_loss(net, b["obs"], b["value"], spec)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        total += loss.item() * b["value"].shape[0]
+        n += b["value"].shape[0]
+    return total / n
+
+
+@dataclass
+class ImitationResult:
+    memory: ReplayMemory
+    epoch_losses: list[float] = field(default_factory=list)
+    demo_stats: dict[str, float] = field(default_factory=dict)
+    seconds_collect: float = 0.0
+    seconds_train: float = 0.0
+
+
+def run_imitation(env: Any, net: ValueNetwork, config: ImitationConfig, memory: ReplayMemory | None = None,
+                  logger: Logger | None = None, capacity: int = 100_000) -> ImitationResult:
+    """Collect ``config.episodes`` ORCA demonstrations, then fit ``net`` to their values for
+    ``config.epochs`` epochs (MSE). The memory is returned so RL can keep the demonstrations."""
+    spec = net.spec
+    if memory is None:
+        memory = ReplayMemory(capacity, env.observation_space["humans"].shape[0])
+    t0 = time.perf_counter()
+    stats = collect_demonstrations(env, config.episodes, memory, config.gamma, config.seed)
+    t1 = time.perf_counter()
+    optimizer = make_optimizer(net.parameters(), config.optimizer, config.lr, config.momentum)
+    rng = np.random.default_rng(np.random.SeedSequence([config.seed, 11]))
+    losses = []
+    for epoch in range(config.epochs):
+        losses.append(imitation_epoch(net, memory, optimizer, config.batch_size, rng, spec))
+        if logger is not None and (epoch + 1) % max(1, config.log_every_epochs) == 0:
+            logger.record("imitation/epoch", epoch + 1)
+            logger.record("imitation/loss", losses[-1])
+            logger.dump(epoch + 1)
+    t2 = time.perf_counter()
+    if logger is not None:
+        for k, v in stats.items():
+            logger.record(f"imitation/{k}", v)
+        logger.record("imitation/seconds_collect", t1 - t0)
+        logger.record("imitation/seconds_train", t2 - t1)
+        logger.dump(config.epochs)
+    net.eval()
+    return ImitationResult(memory, losses, stats, t1 - t0, t2 - t1)

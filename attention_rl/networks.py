@@ -1,0 +1,171 @@
+"""SARL-style attention (CrowdNav, Chen et al. 2019) turned human-human and goal-free.
+
+The scorer sees only goal-free features, so it can be exported and used on real data;
+only the value head of :class:`ValueNetwork` sees the goal.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import gymnasium as gym
+import torch
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import Tensor, nn
+
+from attention_rl.features import GOAL_DIM, SELF_DIM, Features, FeatureSpec
+from attention_rl.obs import observation_features
+
+DEFAULT_MLP1 = (150, 100)
+DEFAULT_MLP2 = (100, 50)
+DEFAULT_ATTENTION = (100, 100, 1)
+DEFAULT_MLP3 = (150, 100, 100, 1)
+
+
+def mlp(input_dim: int, dims: Sequence[int], last_relu: bool = False) -> nn.Sequential:
+    """Linear layers with ReLU between them (and after the last one if ``last_relu``), as CrowdNav."""
+    layers: list[nn.Module] = []
+    sizes = [input_dim, *dims]
+    for k in range(len(dims)):
+        layers.append(nn.Linear(sizes[k], sizes[k + 1]))
+        if k < len(dims) - 1 or last_relu:
+            layers.append(nn.ReLU(inplace=True))  # in place: fewer allocations, autograd-safe here
+    return nn.Sequential(*layers)
+
+
+def masked_softmax(logits: Tensor, mask: Tensor) -> Tensor:
+    """Softmax over the last dim restricted to ``mask``; an all-False row gives all zeros (no NaN,
+    also in the gradient)."""
+    neg_inf = torch.tensor(float("-inf"), dtype=logits.dtype, device=logits.device)
+    masked = torch.where(mask, logits, neg_inf)
+    top = masked.amax(dim=-1, keepdim=True).detach()
+    top = torch.where(torch.isfinite(top), top, torch.zeros_like(top))
+    e = torch.exp(masked - top)  # exp(-inf) = 0 for masked entries
+    denom = e.sum(dim=-1, keepdim=True)
+    return e / torch.where(denom > 0, denom, torch.ones_like(denom))
+
+
+class AttentionScorer(nn.Module):
+    """Attention over neighbours: mlp1 -> e_ij, mlp2 -> h_ij, attention MLP on [e_ij, mean_j e_ij]."""
+
+    def __init__(
+        self,
+        spec: FeatureSpec = FeatureSpec(),
+        mlp1_dims: Sequence[int] = DEFAULT_MLP1,
+        mlp2_dims: Sequence[int] = DEFAULT_MLP2,
+        attention_dims: Sequence[int] = DEFAULT_ATTENTION,
+    ) -> None:
+        super().__init__()
+        if attention_dims[-1] != 1:
+            raise ValueError(f"attention_dims must end with 1 (one logit), got {tuple(attention_dims)}")
+        self.spec = spec
+        self.mlp1_dims = tuple(int(d) for d in mlp1_dims)
+        self.mlp2_dims = tuple(int(d) for d in mlp2_dims)
+        self.attention_dims = tuple(int(d) for d in attention_dims)
+        self.input_dim = spec.input_dim
+        self.mlp1 = mlp(self.input_dim, self.mlp1_dims, last_relu=True)
+        self.mlp2 = mlp(self.mlp1_dims[-1], self.mlp2_dims)
+        self.attention = mlp(2 * self.mlp1_dims[-1], self.attention_dims)
+
+    @property
+    def output_dim(self) -> int:
+        return self.mlp2_dims[-1]
+
+    def sizes(self) -> dict[str, list[int]]:
+        return {"mlp1_dims": list(self.mlp1_dims), "mlp2_dims": list(self.mlp2_dims),
+                "attention_dims": list(self.attention_dims)}
+
+    def _attention_logits(self, e: Tensor, global_state: Tensor) -> Tensor:
+        """attention([e_ij, g_i]) with the first layer split as W_e e_ij + (W_g g_i + b): the same
+        function and parameters as on the concatenation, but the global half is computed once per
+        target instead of once per pair (a decision over 81 look-ahead states is ~10% cheaper)."""
+        first = self.attention[0]
+        d1 = e.shape[-1]
+        hidden = e @ first.weight[:, :d1].T + (global_state @ first.weight[:, d1:].T + first.bias)
+        for layer in list(self.attention)[1:]:
+            hidden = layer(hidden)
+        return hidden.squeeze(-1)
+
+    def forward(self, features: Features) -> tuple[Tensor, Tensor, Tensor]:
+        """-> weights (..., Q, P) (rows sum to 1 over present neighbours, 0 elsewhere),
+        logits (..., Q, P) (0 outside the mask), h (..., Q, P, mlp2_dims[-1])."""
+        mask = features.pair_mask
+        pair = features.pair_feats
+        selfs = features.self_feats[..., :, None, :].expand(*pair.shape[:-1], SELF_DIM)
+        x = torch.cat((selfs, pair, features.maps), dim=-1)
+        if x.shape[-1] != self.input_dim:
+            raise ValueError(f"scorer input width {x.shape[-1]} != {self.input_dim} expected by the spec")
+        e = self.mlp1(x)  # (..., Q, P, d1)
+        h = self.mlp2(e)
+        maskf = mask.to(e.dtype)[..., None]
+        count = maskf.sum(dim=-2, keepdim=True).clamp_min(1.0)
+        global_state = (e * maskf).sum(dim=-2, keepdim=True) / count  # (..., Q, 1, d1)
+        logits = self._attention_logits(e, global_state)
+        weights = masked_softmax(logits, mask)
+        return weights, logits * mask.to(logits.dtype), h
+
+
+class ValueNetwork(nn.Module):
+    """Scorer + value head mlp3 on [goal_feats, self_feats, sum_j w_ij h_ij] (CrowdNav SARL)."""
+
+    def __init__(
+        self,
+        spec: FeatureSpec = FeatureSpec(),
+        mlp1_dims: Sequence[int] = DEFAULT_MLP1,
+        mlp2_dims: Sequence[int] = DEFAULT_MLP2,
+        attention_dims: Sequence[int] = DEFAULT_ATTENTION,
+        mlp3_dims: Sequence[int] = DEFAULT_MLP3,
+    ) -> None:
+        super().__init__()
+        self.spec = spec
+        self.scorer = AttentionScorer(spec, mlp1_dims, mlp2_dims, attention_dims)
+        self.mlp3_dims = tuple(int(d) for d in mlp3_dims)
+        if self.mlp3_dims[-1] != 1:
+            raise ValueError(f"mlp3_dims must end with 1 (one value), got {self.mlp3_dims}")
+        self.joint_dim = GOAL_DIM + SELF_DIM + self.scorer.output_dim
+        self.value_head = mlp(self.joint_dim, self.mlp3_dims)
+
+    def sizes(self) -> dict[str, list[int]]:
+        return {**self.scorer.sizes(), "mlp3_dims": list(self.mlp3_dims)}
+
+    def joint_state(self, features: Features) -> tuple[Tensor, Tensor]:
+        """[goal_feats, self_feats, sum_j w h] (..., Q, joint_dim) and the weights."""
+        if features.goal_feats is None:
+            raise ValueError("ValueNetwork needs goal features (pass goals and v_pref to frame_features)")
+        weights, _, h = self.scorer(features)
+        pooled = (weights[..., None] * h).sum(dim=-2)
+        return torch.cat((features.goal_feats, features.self_feats, pooled), dim=-1), weights
+
+    def forward(self, features: Features) -> tuple[Tensor, Tensor]:
+        """-> values (..., Q), weights (..., Q, P)."""
+        joint, weights = self.joint_state(features)
+        return self.value_head(joint).squeeze(-1), weights
+
+
+class AttentionExtractor(BaseFeaturesExtractor):
+    """SB3 features extractor over CrowdEnv's Dict observation: the ego's joint state
+    [goal_feats, self_feats, sum_j w h] (features_dim = 4 + 2 + mlp2_dims[-1] = 56 by default),
+    so SB3's DQN puts its Q head where SARL has its value head."""
+
+    def __init__(
+        self,
+        observation_space: gym.spaces.Dict,
+        spec: FeatureSpec = FeatureSpec(),
+        mlp1_dims: Sequence[int] = DEFAULT_MLP1,
+        mlp2_dims: Sequence[int] = DEFAULT_MLP2,
+        attention_dims: Sequence[int] = DEFAULT_ATTENTION,
+    ) -> None:
+        missing = {"ego", "humans", "mask"} - set(getattr(observation_space, "spaces", {}))
+        if missing:
+            raise ValueError(f"AttentionExtractor needs Dict observation keys ego/humans/mask, "
+                             f"missing {missing}")
+        super().__init__(observation_space, features_dim=GOAL_DIM + SELF_DIM + int(mlp2_dims[-1]))
+        self.spec = spec
+        self.scorer = AttentionScorer(spec, mlp1_dims, mlp2_dims, attention_dims)
+
+    def forward(self, observations: dict[str, Tensor]) -> Tensor:
+        features = observation_features(observations, self.spec)
+        weights, _, h = self.scorer(features)
+        pooled = (weights[..., None] * h).sum(dim=-2)
+        joint = torch.cat((features.goal_feats, features.self_feats, pooled), dim=-1)  # (B, 1, d)
+        return joint.squeeze(-2)

@@ -1,0 +1,248 @@
+"""The frozen scorer: the one artifact stage 1 hands to stage 2.
+
+File layout (a plain dict, so ``torch.load(path, weights_only=True)`` reads it and a file
+carrying code is refused)::
+
+    {"format_version": 1,
+     "feature_spec": FeatureSpec.to_dict(),
+     "network": {"mlp1_dims": [...], "mlp2_dims": [...], "attention_dims": [...]},
+     "state_dict": AttentionScorer.state_dict(),
+     "provenance": {"config": ..., "code_revision": str, "metrics": ..., ...}}
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pickle
+import subprocess
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from attention_rl.features import FeatureSpec, frame_features
+from attention_rl.networks import AttentionScorer, ValueNetwork
+
+FORMAT_VERSION = 1
+PAIRS_PER_CHUNK = 200_000  # (frame, target, neighbour) rows per forward pass: bounds memory on big scenes
+_KEYS = ("format_version", "feature_spec", "network", "state_dict", "provenance")
+
+
+class ScorerFormatError(ValueError):
+    """A scorer file that cannot be read, or whose format/feature spec is not the expected one."""
+
+
+def code_revision(cwd: str | os.PathLike | None = None) -> str:
+    """``git rev-parse HEAD`` of the code (plus ``-dirty`` if the tree has changes), else 'unknown'."""
+    where = str(cwd or Path(__file__).resolve().parent)
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True,
+                             timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=where, capture_output=True, text=True,
+                               timeout=10, check=True).stdout.strip()
+        return rev + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def plain(value: Any) -> Any:
+    """Convert to types ``weights_only`` loading accepts (dict, list, str, int, float, bool, None, Tensor)."""
+    if value is None or isinstance(value, (bool, int, float, str, Tensor)):
+        return value
+    if isinstance(value, Mapping):
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, set)):
+        return [plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if hasattr(value, "__dataclass_fields__"):
+        import dataclasses
+
+        return plain(dataclasses.asdict(value))
+    return str(value)
+
+
+def atomic_torch_save(obj: Any, path: str | os.PathLike) -> None:
+    """torch.save to a temporary file in the same folder, then os.replace: never a half-written file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        torch.save(obj, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def export_scorer(value_network: ValueNetwork | AttentionScorer, path: str | os.PathLike,
+                  provenance: Mapping[str, Any] | None = None) -> None:
+    """Write the scorer part of ``value_network`` (goal-free) as one self-describing file."""
+    scorer = value_network.scorer if isinstance(value_network, ValueNetwork) else value_network
+    if not isinstance(scorer, AttentionScorer):
+        raise TypeError(f"export_scorer needs a ValueNetwork or AttentionScorer, got {type(value_network)}")
+    prov = plain(dict(provenance or {}))
+    prov.setdefault("code_revision", code_revision())
+    payload = {
+        "format_version": FORMAT_VERSION,
+        "feature_spec": scorer.spec.to_dict(),
+        "network": scorer.sizes(),
+        "state_dict": {k: v.detach().cpu().clone() for k, v in scorer.state_dict().items()},
+        "provenance": prov,
+    }
+    atomic_torch_save(payload, path)
+
+
+def _check_spec(file_spec: dict, expected: FeatureSpec) -> None:
+    want = expected.to_dict()
+    for name, value in want.items():
+        if name not in file_spec:
+            raise ScorerFormatError(f"feature_spec.{name} missing from the scorer file (expected {value!r})")
+        got = file_spec[name]
+        if isinstance(value, float):
+            same = isinstance(got, (int, float)) and math.isclose(float(got), value, rel_tol=1e-9,
+                                                                  abs_tol=1e-12)
+        elif isinstance(value, list):
+            same = isinstance(got, (list, tuple)) and list(got) == value
+        else:
+            same = got == value
+        if not same:
+            raise ScorerFormatError(f"feature_spec.{name} differs: file has {got!r}, expected {value!r}")
+    extra = sorted(set(file_spec) - set(want))
+    if extra:
+        raise ScorerFormatError(f"feature_spec has unknown fields {extra}")
+
+
+class FrozenScorer:
+    """Attention weights of a frozen scorer on whole scenes (no grad, eval mode)."""
+
+    def __init__(self, scorer: AttentionScorer, provenance: Mapping[str, Any] | None = None) -> None:
+        self.scorer = scorer.eval()
+        for p in self.scorer.parameters():
+            p.requires_grad_(False)
+        self.spec: FeatureSpec = scorer.spec
+        self.provenance: dict = dict(provenance or {})
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.scorer.parameters()).device
+
+    def to(self, device: torch.device | str) -> "FrozenScorer":
+        self.scorer.to(device)
+        return self
+
+    @torch.no_grad()
+    def attention(
+        self,
+        positions: Tensor | np.ndarray,
+        velocities: Tensor | np.ndarray,
+        present: Tensor | np.ndarray,
+        radii: Tensor | np.ndarray | None = None,
+        headings: Tensor | np.ndarray | None = None,
+        return_logits: bool = False,
+    ) -> Tensor | tuple[Tensor, Tensor]:
+        """Weights (T, P, P): row i = target i's weights over its neighbours (sum 1 over the present
+        ones; 0 on the diagonal, for absent pedestrians and for a pedestrian alone).
+
+        positions, velocities (T, P, 2) (or one frame (P, 2)); present (T, P); radii (P,) or (T, P)
+        or None (= spec.default_radius); headings (T, P) radians for pedestrians standing still
+        (see ``features.last_headings``). With ``return_logits`` returns (weights, logits), the
+        logits being 0 outside the mask. All frames are computed vectorised, in chunks of frames
+        so that memory stays bounded (PAIRS_PER_CHUNK rows at a time).
+        """
+        dev = self.device
+        pos = torch.as_tensor(np.asarray(positions) if not isinstance(positions, Tensor) else positions,
+                              device=dev, dtype=torch.float32)
+        single = pos.ndim == 2
+        if single:
+            pos = pos[None]
+        if pos.ndim != 3 or pos.shape[-1] != 2:
+            raise ValueError(f"positions must be (T, P, 2), got {tuple(pos.shape)}")
+        T, P = pos.shape[:2]
+
+        def frames(x: Any, name: str, tail: tuple[int, ...]) -> Tensor | None:
+            if x is None:
+                return None
+            t = torch.as_tensor(np.asarray(x) if not isinstance(x, Tensor) else x, device=dev)
+            if t.ndim == len(tail) + 1:  # one value per pedestrian (or the single frame): all frames
+                t = t[None].expand(T, *t.shape)
+            if tuple(t.shape) != (T, P, *tail):
+                raise ValueError(f"{name} must be {(T, P, *tail)} (T frames, P pedestrians), "
+                                 f"got {tuple(t.shape)}")
+            return t
+
+        vel = frames(velocities, "velocities", (2,))
+        pres = frames(present, "present", ())
+        rad = frames(radii, "radii", ())
+        head = frames(headings, "headings", ())
+        step = max(1, PAIRS_PER_CHUNK // max(1, P * P))
+        w_out, l_out = [], []
+        for a in range(0, T, step):
+            sl = slice(a, a + step)
+            feats = frame_features(pos[sl], vel[sl], None if rad is None else rad[sl], pres[sl],
+                                   headings=None if head is None else head[sl], spec=self.spec)
+            w, logit, _ = self.scorer(feats)
+            w_out.append(w)
+            l_out.append(logit)
+        weights = torch.cat(w_out) if w_out else pos.new_zeros((0, P, P))
+        logits = torch.cat(l_out) if l_out else pos.new_zeros((0, P, P))
+        if single:
+            weights, logits = weights[0], logits[0]
+        return (weights, logits) if return_logits else weights
+
+
+def load_scorer(path: str | os.PathLike, expected_spec: FeatureSpec | None = None,
+                map_location: str | torch.device = "cpu") -> FrozenScorer:
+    """Read a scorer file (weights_only: no code runs) and check its format and feature spec."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"scorer file not found: {path}")
+    try:
+        payload = torch.load(path, map_location=map_location, weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, ValueError, OSError,
+            AttributeError, TypeError, KeyError, IndexError) as exc:
+        raise ScorerFormatError(f"{path}: not a readable scorer file (corrupt, truncated, or carries "
+                                f"code that weights_only loading refuses): {exc}") from exc
+    if not isinstance(payload, dict):
+        raise ScorerFormatError(f"{path}: expected a dict, found {type(payload).__name__}")
+    missing = [k for k in _KEYS if k not in payload]
+    if missing:
+        raise ScorerFormatError(f"{path}: missing fields {missing}")
+    if payload["format_version"] != FORMAT_VERSION:
+        raise ScorerFormatError(f"{path}: format_version differs: file has {payload['format_version']!r}, "
+                                f"expected {FORMAT_VERSION}")
+    file_spec = payload["feature_spec"]
+    if not isinstance(file_spec, dict):
+        raise ScorerFormatError(f"{path}: feature_spec is not a dict")
+    try:
+        if expected_spec is not None:
+            _check_spec(file_spec, expected_spec)
+        spec = FeatureSpec.from_dict(file_spec)
+    except ScorerFormatError as exc:
+        raise ScorerFormatError(f"{path}: {exc}") from None
+    except (ValueError, TypeError) as exc:
+        raise ScorerFormatError(f"{path}: bad feature_spec: {exc}") from exc
+    net = payload["network"]
+    try:
+        scorer = AttentionScorer(spec, net["mlp1_dims"], net["mlp2_dims"], net["attention_dims"])
+        scorer.load_state_dict(payload["state_dict"], strict=True)
+    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+        raise ScorerFormatError(f"{path}: network sizes / state_dict do not fit: {exc}") from exc
+    return FrozenScorer(scorer.to(map_location), payload["provenance"])
+
+
+def random_scorer(seed: int = 0, spec: FeatureSpec = FeatureSpec(), **sizes: Any) -> FrozenScorer:
+    """A scorer with random weights (seeded, global RNG untouched): stage 2 develops against it."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        scorer: nn.Module = AttentionScorer(spec, **sizes)
+    return FrozenScorer(scorer, {"kind": "random", "seed": int(seed), "code_revision": code_revision()})

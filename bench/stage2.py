@@ -1,0 +1,114 @@
+"""Stage 2 speed: training cost per pedestrian-frame, seconds per epoch, rollout time.
+
+``python -m bench.stage2 [--fold eth] [--batches 8] [--threads 2]``
+
+* training cost = forward + backward + RMSprop step of teacher forcing on whole-window batches of
+  the fold's train split, divided by the pedestrian-frames processed (one pedestrian at one of the
+  T-1 = 19 LSTM steps of a window). The scorer's weights are precomputed as in training (cached
+  once per scorer and data set; their cost is printed separately, it is not per epoch).
+* seconds per epoch = measured cost x the split's pedestrian-frames (an extrapolation from
+  ``--batches`` random batches, labelled as such).
+* rollout = one deterministic 12-step rollout (observe 8) of a synthetic 50-pedestrian scene,
+  scorer called at every step.
+The reference Social-LSTM implementation spends 0.52 ms per pedestrian-frame; the target is <= 0.05 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+from attention_rl.scorer import load_scorer, random_scorer
+from predictor.model import FUSIONS, ModelConfig, PairIndex, SocialLSTM, sequence_nll
+from predictor.rollout import make_batch, rollout, window_attention
+
+REFERENCE_MS = 0.52
+TARGET_MS = 0.05
+
+
+def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed: int) -> tuple[float, float]:
+    """(ms per pedestrian-frame, one-off seconds of scorer precompute for the measured windows)."""
+    rng = np.random.default_rng(seed)
+    ids = [rng.choice(len(ws), size=min(batch_windows, len(ws)), replace=False) for _ in range(n_batches + 1)]
+    sub = ws.subset(np.concatenate(ids))
+    t0 = time.perf_counter()
+    att = window_attention(scorer, sub) if fusion != "none" else None
+    pre = time.perf_counter() - t0
+    torch.manual_seed(seed)
+    model = SocialLSTM(ModelConfig(fusion=fusion))
+    opt = torch.optim.RMSprop(model.parameters(), lr=0.003)
+    batches, start = [], 0
+    for k in range(n_batches + 1):
+        batches.append(make_batch(sub, np.arange(start, start + len(ids[k])), att))
+        start += len(ids[k])
+    elapsed, frames = 0.0, 0
+    for k, b in enumerate(batches):
+        t = time.perf_counter()
+        raw = model(b.positions, b.pairs, b.attention)
+        loss = sequence_nll(model, raw, b.positions)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+        opt.step()
+        if k > 0:  # first batch = warm-up
+            elapsed += time.perf_counter() - t
+            frames += b.positions.shape[0] * (b.positions.shape[1] - 1)
+    return 1000.0 * elapsed / frames, pre
+
+
+def synthetic_scene(n: int, obs_len: int, seed: int) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    start = torch.rand(n, 2, generator=g) * 15.0
+    vel = (torch.rand(n, 2, generator=g) - 0.5) * 2.0 * 0.5
+    t = torch.arange(obs_len, dtype=torch.float32)[None, :, None]
+    return start[:, None, :] + t * vel[:, None, :]
+
+
+def rollout_time(scorer, fusion: str, n_peds: int, repeats: int = 3) -> float:
+    model = SocialLSTM(ModelConfig(fusion=fusion)).eval()
+    pos = synthetic_scene(n_peds, 8, 0)
+    pairs = PairIndex.from_sizes([n_peds])
+    rollout(model, pos, pairs, scorer)  # warm-up
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        rollout(model, pos, pairs, scorer, obs_len=8, pred_len=12, dt=0.4)
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--fold", default="eth")
+    ap.add_argument("--batches", type=int, default=8, help="measured batches per fusion mode")
+    ap.add_argument("--batch-windows", type=int, default=64)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--scorer", default=None, help="scorer file (default: a random scorer, same cost)")
+    ap.add_argument("--fusions", default=",".join(FUSIONS))
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    from predictor.data import DataConfig, load_split
+
+    scorer = load_scorer(args.scorer) if args.scorer else random_scorer(0)
+    ws = load_split(DataConfig(fold=args.fold), "train")
+    total_frames = ws.positions.shape[0] * (ws.positions.shape[1] - 1)
+    print(f"fold {args.fold}: train split {len(ws)} windows, {ws.positions.shape[0]} trajectories, "
+          f"{total_frames} pedestrian-frames per epoch; torch threads {torch.get_num_threads()}")
+    for fusion in args.fusions.split(","):
+        ms, pre = train_cost(ws, fusion, scorer, args.batch_windows, args.batches, seed=0)
+        epoch_s = ms * total_frames / 1000.0
+        verdict = "OK" if ms <= TARGET_MS else "ABOVE TARGET"
+        print(f"[{fusion:8s}] training {ms:.4f} ms / pedestrian-frame (fwd+bwd+step; reference {REFERENCE_MS}, "
+              f"target <= {TARGET_MS}: {verdict}); epoch ~{epoch_s:.1f} s (extrapolated from {args.batches} "
+              f"batches of {args.batch_windows} windows); scorer precompute {pre:.2f} s for "
+              f"{(args.batches + 1) * args.batch_windows} windows (one-off, cached)")
+    for fusion in args.fusions.split(","):
+        s = rollout_time(scorer, fusion, 50)
+        print(f"[{fusion:8s}] 12-step rollout, 50-pedestrian scene: {1000 * s:.1f} ms")
+
+
+if __name__ == "__main__":
+    main()

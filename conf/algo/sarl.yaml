@@ -1,0 +1,29 @@
+# SARL-style value network: imitation of ORCA, then epsilon-greedy RL with one-step look-ahead.
+# Mirrors attention_rl.imitation.ImitationConfig and attention_rl.rl.RLConfig (seed: top-level `seed`).
+name: sarl
+imitation:
+  episodes: 3000        # ORCA demonstrations (ego radius + env.demo_safety_space)
+  epochs: 50
+  lr: 0.01
+  optimizer: adam
+  momentum: 0.9
+  batch_size: 100
+  gamma: 0.9
+  log_every_epochs: 1
+rl:
+  episodes: 10000
+  epsilon_start: 0.5
+  epsilon_end: 0.1
+  epsilon_decay_episodes: 5000
+  lr: 0.001
+  optimizer: sgd        # CrowdNav's SGD with momentum
+  momentum: 0.9
+  gamma: 0.9
+  capacity: 100000
+  batches_per_episode: 100
+  batch_size: 100
+  target_update_episodes: 50
+  mask_terminal_lookahead: true
+  log_every_episodes: 10
+  checkpoint_every_episodes: 100
+  torch_threads: 1

@@ -1,0 +1,28 @@
+# Stable-Baselines3 DQN with the attention features extractor, warm-started from imitation.
+# Mirrors attention_rl.imitation.ImitationConfig and attention_rl.sb3_dqn.DQNConfig.
+name: sb3_dqn
+imitation:
+  episodes: 3000
+  epochs: 50
+  lr: 0.01
+  optimizer: adam
+  momentum: 0.9
+  batch_size: 100
+  gamma: 0.9
+  log_every_epochs: 1
+dqn:
+  total_timesteps: 200000
+  learning_rate: 0.001
+  buffer_size: 100000
+  learning_starts: 1000
+  batch_size: 100
+  gamma: 0.9            # per meter at v_pref, converted to a per-step discount
+  train_freq: 1
+  gradient_steps: 1
+  target_update_interval: 2000
+  exploration_fraction: 0.25
+  exploration_initial_eps: 0.5
+  exploration_final_eps: 0.1
+  max_grad_norm: 10.0
+  net_arch: [150, 100, 100]
+  checkpoint_every_steps: 10000

@@ -1,0 +1,10 @@
+# ETH/UCY in meters at 2.5 fps (mirrors predictor.data.DataConfig).
+name: eth_ucy
+root: null             # null = $ETH_UCY_ROOT, else ../shared/data/eth_ucy beside the checkout
+fold: eth              # eth | hotel | univ | zara1 | zara2 (leave-one-scene-out)
+obs_len: 8
+pred_len: 12
+dt: 0.4
+frame_step: null       # frame ids between kept frames; null = inferred (10 for ETH/UCY)
+min_peds: 2            # Social GAN's rule: more than one pedestrian present in all 20 frames
+cache_dir: ${hydra:runtime.cwd}/.cache/windows

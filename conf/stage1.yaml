@@ -1,0 +1,38 @@
+# Stage 1: human-human attention value network trained in the ORCA crowd, scorer frozen and exported.
+# python -m pipelines.stage1_rl [env=square_crossing] [algo=sb3_dqn] [preset=quick] [seed=1] [resume=true]
+defaults:
+  - _self_
+  - env: circle_crossing
+  - algo: sarl
+  - preset: paper
+  - preset/stage1@_global_: ${preset}
+  - override hydra/launcher: parallel
+
+seed: 0                 # drives numpy, torch, the environment and its action space
+resume: false           # continue a killed run (same run dir) from its last checkpoint
+features:               # the stage 1 / stage 2 feature contract (attention_rl.features.FeatureSpec)
+  cell_count: 4
+  cell_size: 1.0
+  default_radius: 0.3
+network:                # attention_rl.networks.ValueNetwork sizes (CrowdNav SARL)
+  mlp1_dims: [150, 100]
+  mlp2_dims: [100, 50]
+  attention_dims: [100, 100, 1]
+  mlp3_dims: [150, 100, 100, 1]
+eval:
+  every_episodes: 1000  # validation every N RL episodes
+  val_episodes: 100
+  test_episodes: 500
+  attention_gif: true   # one test episode drawn with each human's attention weight
+plots: true
+
+hydra:
+  run:
+    dir: outputs/stage1/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/stage1/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  job:
+    config:
+      override_dirname:
+        exclude_keys: [resume]

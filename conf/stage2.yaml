@@ -1,0 +1,42 @@
+# Stage 2: Social-LSTM on ETH/UCY whose LSTM input also carries the frozen scorer's attention.
+# python -m pipelines.stage2_predict [data.fold=hotel] [predictor.fusion=none] [preset=quick] [seed=1]
+defaults:
+  - _self_
+  - data: eth_ucy
+  - predictor: social_lstm
+  - preset: paper
+  - preset/stage2@_global_: ${preset}
+  - override hydra/launcher: parallel
+
+seed: 0
+resume: false          # continue a killed run from <run dir>/checkpoints/last.pt
+scorer:
+  path: null           # null = the scorer shipped with the project (attention_rl/assets/scorer.pt)
+train:                 # mirrors predictor.train.TrainConfig (seed comes from the top-level `seed`)
+  lr: 0.003
+  rmsprop_alpha: 0.99
+  epochs: 30
+  batch_windows: 64
+  grad_clip: 10.0
+  loss_from_frame: 1
+  device: cpu
+  num_threads: 2
+  checkpoint_dir: checkpoints
+  attention_cache_dir: ${hydra:runtime.cwd}/.cache/attention
+  eval_batch_windows: 256
+  eval_max_pairs: 400000
+eval:
+  n_samples: 20        # best-of-N sampled rollouts (second, labelled column)
+  plots: true          # training curves and trajectory plots in the run directory
+  trajectory_plots: 4  # how many test windows to draw
+
+hydra:
+  run:
+    dir: outputs/stage2/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/stage2/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  job:
+    config:
+      override_dirname:
+        exclude_keys: [resume]

@@ -1,0 +1,172 @@
+"""Where humans start and where they walk to, as CrowdNav's ``crowd_sim.py`` generates them.
+
+Every draw comes from the generator passed in (the env's seeded ``np_random``), so one seed fixes
+the whole episode.  Candidates are drawn in small vectorised batches and checked against all
+agents placed so far with numpy; the number of draws per human is bounded, and running out raises
+a ``ValueError`` that names the value to change.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+# candidates drawn at once per human: a few cover the usual case with one numpy pass
+_BATCH = 16
+
+
+@dataclass
+class Placed:
+    """Agents already in the scene (the ego first): spawns and goals must keep clear of them."""
+
+    positions: np.ndarray  # (K, 2)
+    goals: np.ndarray  # (K, 2)
+    radii: np.ndarray  # (K,)
+
+    def add(self, position: np.ndarray, goal: np.ndarray, radius: float) -> None:
+        self.positions = np.vstack([self.positions, position[None]])
+        self.goals = np.vstack([self.goals, goal[None]])
+        self.radii = np.append(self.radii, radius)
+
+
+@dataclass(frozen=True)
+class SpawnSpec:
+    """What a scenario generator needs to know (taken from EnvConfig by the env)."""
+
+    circle_radius: float
+    square_width: float
+    discomfort_dist: float
+    max_attempts: int
+
+
+WallCheck = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (M,2) points, (M,) clearance -> ok (M,)
+
+
+def ego_start_goal(circle_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """CrowdNav's robot: start (0, -R), goal (0, +R) in every scenario."""
+    return np.array([0.0, -circle_radius]), np.array([0.0, circle_radius])
+
+
+def human_attributes(rng: np.random.Generator, n: int, radius: float, v_pref: float, randomize: bool,
+                     radius_range: tuple[float, float], v_pref_range: tuple[float, float]
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Radii and preferred speeds (n,), uniform in the ranges when randomized (CrowdNav)."""
+    if not randomize:
+        return np.full(n, float(radius)), np.full(n, float(v_pref))
+    v_prefs = rng.uniform(v_pref_range[0], v_pref_range[1], size=n)
+    radii = rng.uniform(radius_range[0], radius_range[1], size=n)
+    return radii, v_prefs
+
+
+def _clear(points: np.ndarray, radius: float, placed: Placed, margin: float) -> np.ndarray:
+    """(M,) whether each candidate point keeps radius + r_j + margin from every placed position/goal."""
+    others = np.concatenate([placed.positions, placed.goals])  # (2K, 2)
+    need = radius + np.concatenate([placed.radii, placed.radii]) + margin  # (2K,)
+    d = np.linalg.norm(points[:, None, :] - others[None, :, :], axis=-1)  # (M, 2K)
+    return np.all(d >= need[None, :], axis=1)
+
+
+def _fail(index: int, n: int, scenario: str, spec: SpawnSpec) -> ValueError:
+    area = (f"circle_radius={spec.circle_radius}" if scenario == "circle_crossing"
+            else f"square_width={spec.square_width}")
+    return ValueError(
+        f"{scenario}: could not place human {index + 1} of {n} clear of the others after "
+        f"max_spawn_attempts={spec.max_attempts} draws; human_num={n} is too many for {area} "
+        f"(with discomfort_dist={spec.discomfort_dist} and the human radii), or the walls block the area"
+    )
+
+
+def circle_crossing(rng: np.random.Generator, radii: np.ndarray, v_prefs: np.ndarray, placed: Placed,
+                    spec: SpawnSpec, wall_ok: WallCheck | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Humans on a circle of radius R with noise of +-v_pref/2 per axis; goal at the opposite point."""
+    n = len(radii)
+    positions, goals = np.zeros((n, 2)), np.zeros((n, 2))
+    for i in range(n):  # sequential by nature: each human must avoid those placed before it
+        tries = 0
+        while True:
+            if tries >= spec.max_attempts:
+                raise _fail(i, n, "circle_crossing", spec)
+            m = min(_BATCH, spec.max_attempts - tries)
+            tries += m
+            angle = rng.random(m) * 2.0 * np.pi
+            noise = (rng.random((m, 2)) - 0.5) * v_prefs[i]
+            p = spec.circle_radius * np.stack([np.cos(angle), np.sin(angle)], axis=1) + noise
+            g = -p
+            ok = _clear(p, radii[i], placed, spec.discomfort_dist) & _clear(g, radii[i], placed,
+                                                                           spec.discomfort_dist)
+            if wall_ok is not None:
+                c = np.full(m, radii[i] + spec.discomfort_dist)
+                ok &= wall_ok(p, c) & wall_ok(g, c)
+            hit = np.flatnonzero(ok)
+            if hit.size:
+                k = hit[0]
+                positions[i], goals[i] = p[k], g[k]
+                placed.add(p[k], g[k], radii[i])
+                break
+    return positions, goals
+
+
+def _square_points(rng: np.random.Generator, m: int, width: float, side: np.ndarray) -> np.ndarray:
+    """Points with x in [0, w/2] * side and y in [-w/2, w/2] (CrowdNav's square crossing)."""
+    x = rng.random(m) * width * 0.5 * side
+    y = (rng.random(m) - 0.5) * width
+    return np.stack([x, y], axis=1)
+
+
+def square_crossing(rng: np.random.Generator, radii: np.ndarray, v_prefs: np.ndarray, placed: Placed,
+                    spec: SpawnSpec, wall_ok: WallCheck | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Humans start in one half of a square of side w and walk to a random point of the other half."""
+    n = len(radii)
+    positions, goals = np.zeros((n, 2)), np.zeros((n, 2))
+    for i in range(n):
+        sign = -1.0 if rng.random() > 0.5 else 1.0
+        found: list[np.ndarray] = []
+        for s in (sign, -sign):  # the start on side `sign`, then the goal on the other side
+            tries = 0
+            while True:
+                if tries >= spec.max_attempts:
+                    raise _fail(i, n, "square_crossing", spec)
+                m = min(_BATCH, spec.max_attempts - tries)
+                tries += m
+                q = _square_points(rng, m, spec.square_width, np.full(m, s))
+                ok = _clear(q, radii[i], placed, spec.discomfort_dist)
+                if wall_ok is not None:
+                    ok &= wall_ok(q, np.full(m, radii[i] + spec.discomfort_dist))
+                hit = np.flatnonzero(ok)
+                if hit.size:
+                    found.append(q[hit[0]])
+                    break
+        positions[i], goals[i] = found
+        placed.add(found[0], found[1], radii[i])
+    return positions, goals
+
+
+def new_goal(scenario: str, rng: np.random.Generator, position: np.ndarray, spec: SpawnSpec) -> np.ndarray:
+    """Next goal of a human that reached its goal (only with ``human_goal_changing``).
+
+    Circle crossing: the point opposite its current position (it crosses back).  Square crossing:
+    a random point of the half it is not in.  Overlap with others is left to ORCA.
+    """
+    if scenario == "circle_crossing":
+        return -np.asarray(position, dtype=float)
+    side = -1.0 if position[0] >= 0 else 1.0
+    return _square_points(rng, 1, spec.square_width, np.array([side]))[0]
+
+
+SCENARIOS: dict[str, Callable[..., tuple[np.ndarray, np.ndarray]]] = {
+    "circle_crossing": circle_crossing,
+    "square_crossing": square_crossing,
+}
+
+
+def spawn_humans(scenario: str, rng: np.random.Generator, radii: np.ndarray, v_prefs: np.ndarray,
+                 placed: Placed, spec: SpawnSpec, wall_ok: WallCheck | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and goals (n, 2) of n humans for the named scenario."""
+    try:
+        generator = SCENARIOS[scenario]
+    except KeyError:
+        raise ValueError(f"unknown scenario {scenario!r}; choose one of {sorted(SCENARIOS)}") from None
+    return generator(rng, radii, v_prefs, placed, spec, wall_ok)

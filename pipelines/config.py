@@ -1,0 +1,104 @@
+"""One validation step between Hydra's config tree and the typed dataclasses of each package.
+
+Every pipeline turns its config groups into dataclasses through :func:`build` before any work starts,
+so a typo or a bad value is refused at once with the full key (``env.time_step``), not hours later.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import random
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+T = TypeVar("T")
+
+
+class ConfigError(ValueError):
+    """A config value that cannot be used; the message names the full key."""
+
+
+def to_plain(node: Any) -> Any:
+    """Resolve interpolations and drop OmegaConf types so dataclasses get plain lists and dicts."""
+    if isinstance(node, DictConfig) or OmegaConf.is_config(node):
+        return OmegaConf.to_container(node, resolve=True)
+    return node
+
+
+def build(cls: type[T], node: Any, prefix: str, ignore: tuple[str, ...] = ()) -> T:
+    """Instantiate dataclass ``cls`` from config ``node``; unknown keys and bad values name ``prefix.key``."""
+    values = to_plain(node) or {}
+    if not isinstance(values, dict):
+        raise ConfigError(f"{prefix}: expected a mapping, got {type(values).__name__}")
+    fields = {field.name for field in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(values) - fields - set(ignore))
+    if unknown:
+        raise ConfigError(
+            f"unknown config key(s) {', '.join(f'{prefix}.{k}' for k in unknown)}; "
+            f"valid keys: {', '.join(sorted(fields))}"
+        )
+    kwargs = {key: value for key, value in values.items() if key in fields}
+    try:
+        return cls(**kwargs)
+    except (ValueError, TypeError) as error:
+        message = str(error)
+        raise ConfigError(f"{prefix}: {message}") from error
+
+
+def require_positive(values: dict[str, Any], prefix: str) -> None:
+    """Counts and sizes that must be > 0 (episodes, epochs, batch sizes...)."""
+    for key, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{prefix}.{key} must be a number, got {value!r}")
+        if value <= 0:
+            raise ConfigError(f"{prefix}.{key} must be > 0, got {value!r}")
+
+
+def seed_everything(seed: int) -> None:
+    """One seed drives Python, numpy and torch (the environment and action space take it at reset)."""
+    import torch
+
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ConfigError(f"seed must be a non-negative int, got {seed!r}")
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def set_threads(num_threads: int | None) -> None:
+    """Torch intra-op threads; in a parallel sweep each job gets one core."""
+    import torch
+
+    if num_threads:
+        torch.set_num_threads(int(num_threads))
+
+
+def repo_root() -> Path:
+    """The checkout holding this package (for defaults such as the shipped scorer)."""
+    return Path(__file__).resolve().parent.parent
+
+
+def code_revision() -> str:
+    """The git revision of the code, for provenance; 'unknown' outside a checkout."""
+    import subprocess
+
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(repo_root()), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
+        )
+        rev = out.stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(repo_root()), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True, text=True, timeout=5,
+        ).stdout.strip()
+        return (rev + ("-dirty" if dirty else "")) if rev else "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def env_flag(name: str) -> bool:
+    return os.environ.get(name, "").lower() in ("1", "true", "yes")

@@ -1,0 +1,277 @@
+"""Turn a stage 2 sweep directory into the results tables (markdown + CSV) and comparison plots.
+
+Usage: ``python -m pipelines.report DIR [--out OUT]``.  Every ``metrics.json`` below DIR is one run
+(one fold, model, fusion and seed).  Baselines come from dedicated ``predictor=constant_velocity`` /
+``predictor=linear`` runs when the sweep has them, otherwise from the ``baselines`` block that every
+Social-LSTM run writes for the very same windows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+FOLD_ORDER = ["eth", "hotel", "univ", "zara1", "zara2"]
+FOLD_LABELS = {"eth": "ETH", "hotel": "HOTEL", "univ": "UNIV", "zara1": "ZARA1", "zara2": "ZARA2"}
+# The paper's six-row table: UNIV split into its two recordings (per-file entries of the univ fold).
+PAPER_ROWS = [
+    ("ETH", "eth", None),
+    ("HOTEL", "hotel", None),
+    ("ZARA1", "zara1", None),
+    ("ZARA2", "zara2", None),
+    ("UNIV1", "univ", "students001"),
+    ("UNIV3", "univ", "students003"),
+]
+MODEL_ORDER = [
+    "Constant velocity",
+    "Linear",
+    "Social-LSTM",
+    "Attention-Social-LSTM (embed)",
+    "Attention-Social-LSTM (weighted)",
+]
+REQUIRED_KEYS = ("fold", "model", "seed", "ade", "fde", "per_file")
+
+
+class ReportError(ValueError):
+    """A metrics.json that cannot be used, named by its path."""
+
+
+def model_label(model: str, fusion: str | None) -> str:
+    """One display name per (model, fusion) so seeds of the same variant pool together."""
+    if model == "constant_velocity":
+        return "Constant velocity"
+    if model == "linear":
+        return "Linear"
+    if fusion in (None, "none"):
+        return "Social-LSTM"
+    return f"Attention-Social-LSTM ({fusion})"
+
+
+def _read_metrics(path: Path) -> dict[str, Any]:
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise ReportError(f"{path}: not a readable metrics.json ({error})") from error
+    missing = [key for key in REQUIRED_KEYS if key not in record]
+    if missing:
+        raise ReportError(f"{path}: missing keys {missing}")
+    return record
+
+
+def collect_runs(sweep_dir: Path) -> pd.DataFrame:
+    """One row per (run, scene row): fold-level rows have ``file`` = None, per-file rows name the file."""
+    paths = sorted(sweep_dir.rglob("metrics.json"))
+    if not paths:
+        raise ReportError(f"{sweep_dir}: no metrics.json found below this directory")
+    rows: list[dict[str, Any]] = []
+    dedicated_baselines: set[tuple[str, str]] = set()
+    records = [(path, _read_metrics(path)) for path in paths]
+    for _, record in records:
+        if record["model"] in ("constant_velocity", "linear"):
+            dedicated_baselines.add((record["fold"], record["model"]))
+
+    def add(record: dict[str, Any], label: str, source: Path) -> None:
+        base = {"fold": record["fold"], "model": label, "seed": record["seed"], "source": str(source)}
+        rows.append(
+            base
+            | {
+                "file": None,
+                "ade": record["ade"],
+                "fde": record["fde"],
+                "ade_best_of_20": record.get("ade_best_of_20"),
+                "fde_best_of_20": record.get("fde_best_of_20"),
+                "n_trajectories": record.get("n_trajectories"),
+            }
+        )
+        for stem, entry in record.get("per_file", {}).items():
+            rows.append(
+                base
+                | {
+                    "file": stem,
+                    "ade": entry["ade"],
+                    "fde": entry["fde"],
+                    "ade_best_of_20": entry.get("ade_best_of_20"),
+                    "fde_best_of_20": entry.get("fde_best_of_20"),
+                    "n_trajectories": entry.get("n_trajectories"),
+                }
+            )
+
+    seen_embedded: set[tuple[str, str]] = set()
+    for path, record in records:
+        add(record, model_label(record["model"], record.get("fusion")), path)
+        for name, baseline in (record.get("baselines") or {}).items():
+            key = (record["fold"], name)
+            # Deterministic baselines are identical across seeds and variants: count them once per fold.
+            if key in dedicated_baselines or key in seen_embedded:
+                continue
+            seen_embedded.add(key)
+            add(baseline | {"fold": record["fold"], "model": name, "seed": 0}, model_label(name, None), path)
+    return pd.DataFrame(rows)
+
+
+def _mean_std(values: pd.Series) -> tuple[float, float, int]:
+    clean = values.dropna().astype(float)
+    if clean.empty:
+        return math.nan, math.nan, 0
+    std = float(clean.std(ddof=1)) if len(clean) > 1 else 0.0
+    return float(clean.mean()), std, len(clean)
+
+
+def summarise(runs: pd.DataFrame, metric_pair: tuple[str, str] = ("ade", "fde")) -> dict[str, pd.DataFrame]:
+    """Mean and std over seeds for the five folds and for the paper's six rows, plus their averages."""
+    ade_key, fde_key = metric_pair
+    models = [m for m in MODEL_ORDER if m in set(runs["model"])] + sorted(
+        set(runs["model"]) - set(MODEL_ORDER)
+    )
+    tables: dict[str, pd.DataFrame] = {}
+
+    def build(row_specs: list[tuple[str, str, str | None]]) -> pd.DataFrame:
+        records = []
+        for label, fold, stem in row_specs:
+            sel = runs[(runs["fold"] == fold) & (runs["file"].isna() if stem is None else runs["file"] == stem)]
+            for model in models:
+                part = sel[sel["model"] == model]
+                if part.empty:
+                    continue
+                ade_mean, ade_std, n = _mean_std(part[ade_key])
+                fde_mean, fde_std, _ = _mean_std(part[fde_key])
+                records.append(
+                    {"scene": label, "model": model, "ade_mean": ade_mean, "ade_std": ade_std,
+                     "fde_mean": fde_mean, "fde_std": fde_std, "n_seeds": n}
+                )
+        table = pd.DataFrame(records)
+        if table.empty:
+            return table
+        # Average over scenes of the per-scene means (the literature's AVG column); a model missing a
+        # scene gets no average rather than a misleading one.
+        n_scenes = len(row_specs)
+        for model in models:
+            part = table[table["model"] == model]
+            if len(part) == n_scenes:
+                table = pd.concat(
+                    [table, pd.DataFrame([{
+                        "scene": "AVG", "model": model,
+                        "ade_mean": part["ade_mean"].mean(), "ade_std": part["ade_std"].mean(),
+                        "fde_mean": part["fde_mean"].mean(), "fde_std": part["fde_std"].mean(),
+                        "n_seeds": int(part["n_seeds"].min()),
+                    }])],
+                    ignore_index=True,
+                )
+        return table
+
+    folds_present = [f for f in FOLD_ORDER if f in set(runs["fold"])]
+    tables["folds"] = build([(FOLD_LABELS[f], f, None) for f in folds_present])
+    paper_rows = [spec for spec in PAPER_ROWS if spec[1] in folds_present]
+    tables["paper_rows"] = build(paper_rows)
+    return tables
+
+
+def to_markdown(table: pd.DataFrame, title: str) -> str:
+    """Scenes as rows, models as columns, each cell 'ADE / FDE' with +- std over seeds."""
+    if table.empty:
+        return f"### {title}\n\n(no runs)\n"
+    models = list(dict.fromkeys(table["model"]))
+    scenes = list(dict.fromkeys(table["scene"]))
+    lines = [f"### {title}", "", "| scene | " + " | ".join(models) + " |",
+             "|---" * (len(models) + 1) + "|"]
+    for scene in scenes:
+        cells = []
+        for model in models:
+            row = table[(table["scene"] == scene) & (table["model"] == model)]
+            if row.empty:
+                cells.append("-")
+                continue
+            r = row.iloc[0]
+            if r["n_seeds"] > 1:
+                cells.append(f"{r.ade_mean:.2f}±{r.ade_std:.2f} / {r.fde_mean:.2f}±{r.fde_std:.2f}")
+            else:
+                cells.append(f"{r.ade_mean:.2f} / {r.fde_mean:.2f}")
+        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def plot_comparison(table: pd.DataFrame, path: Path, title: str) -> None:
+    """Grouped bars of ADE and FDE per scene and model, with std over seeds as error bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    if table.empty:
+        return
+    models = list(dict.fromkeys(table["model"]))
+    scenes = list(dict.fromkeys(table["scene"]))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    width = 0.8 / len(models)
+    x = np.arange(len(scenes))
+    for ax, metric in zip(axes, ("ade", "fde")):
+        for k, model in enumerate(models):
+            part = table[table["model"] == model].set_index("scene").reindex(scenes)
+            ax.bar(x + k * width, part[f"{metric}_mean"], width, yerr=part[f"{metric}_std"], label=model)
+        ax.set_xticks(x + width * (len(models) - 1) / 2, scenes)
+        ax.set_ylabel(f"{metric.upper()} (m)")
+        ax.set_title(f"{title}: {metric.upper()}")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def make_report(sweep_dir: Path, out_dir: Path | None = None) -> dict[str, Path]:
+    """Write results.md, results_*.csv and comparison plots; returns the written paths."""
+    sweep_dir = Path(sweep_dir)
+    out_dir = Path(out_dir) if out_dir else sweep_dir / "report"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runs = collect_runs(sweep_dir)
+    written: dict[str, Path] = {}
+    runs.to_csv(out_dir / "runs.csv", index=False)
+    written["runs"] = out_dir / "runs.csv"
+    sections = [f"# Results of {sweep_dir}", "",
+                "ADE / FDE in meters; deterministic rollout (Gaussian mean); mean ± std over seeds.", ""]
+    for metric_pair, suffix, note in (
+        (("ade", "fde"), "", "deterministic"),
+        (("ade_best_of_20", "fde_best_of_20"), "_best_of_20",
+         "best-of-20 sampled rollouts (minimum over the 20 samples for each trajectory)"),
+    ):
+        tables = summarise(runs, metric_pair)
+        for name, title in (("folds", "Five leave-one-scene-out folds"),
+                            ("paper_rows", "The paper's six-row layout (UNIV1 = students001, UNIV3 = students003)")):
+            table = tables[name]
+            if table.dropna(subset=["ade_mean"]).empty:
+                continue
+            csv_path = out_dir / f"results_{name}{suffix}.csv"
+            table.to_csv(csv_path, index=False)
+            written[f"{name}{suffix}"] = csv_path
+            sections.append(to_markdown(table, f"{title}, {note}"))
+            plot_path = out_dir / f"comparison_{name}{suffix}.png"
+            plot_comparison(table, plot_path, f"{title.split(' (')[0]} ({note.split(' (')[0]})")
+            written[f"plot_{name}{suffix}"] = plot_path
+    markdown_path = out_dir / "results.md"
+    markdown_path.write_text("\n".join(sections))
+    written["markdown"] = markdown_path
+    return written
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweep_dir", type=Path, help="directory holding the sweep's run directories")
+    parser.add_argument("--out", type=Path, default=None, help="output directory (default DIR/report)")
+    args = parser.parse_args(argv)
+    try:
+        written = make_report(args.sweep_dir, args.out)
+    except ReportError as error:
+        raise SystemExit(f"report: {error}") from None
+    print(written["markdown"].read_text())
+    for name, path in written.items():
+        print(f"wrote {name}: {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,364 @@
+"""Stage 1: train the human-human attention value network in the ORCA crowd and export its scorer.
+
+``python -m pipelines.stage1_rl [preset=quick] [algo=sb3_dqn] [env=square_crossing] [seed=1] [resume=true]``
+
+The run directory (Hydra's) receives: ``checkpoints/`` (imitation and RL, written atomically),
+``metrics.csv`` (one row per RL episode), ``validation.csv``, SB3 logger output (``logs/``: stdout,
+CSV, TensorBoard), ``eval/summary.{csv,md}`` (trained policy vs the ORCA demonstrator on the same
+seeds), ``training_curves.png``, ``attention_episode.{gif,png}`` and ``scorer.pt``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+import pandas as pd
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from tqdm.auto import tqdm
+
+from attention_rl.evaluate import EvalConfig, evaluate, greedy_policy, orca_policy
+from attention_rl.features import FeatureSpec
+from attention_rl.imitation import ImitationConfig, run_imitation
+from attention_rl.networks import ValueNetwork
+from attention_rl.rl import RLConfig, RLTrainer, epsilon_at, make_logger
+from attention_rl.scorer import atomic_torch_save, export_scorer
+from crowdenv.env import CrowdEnv, EnvConfig
+from pipelines.config import ConfigError, build, code_revision, require_positive, seed_everything
+
+log = logging.getLogger("stage1")
+
+# Validation seeds come from another base seed than the test seeds so the two sets never overlap.
+VALIDATION_SEED_OFFSET = 100_000
+
+
+@dataclasses.dataclass
+class Stage1Settings:
+    """Everything stage 1 needs, validated before any work starts."""
+
+    seed: int
+    resume: bool
+    env: EnvConfig
+    spec: FeatureSpec
+    network: dict[str, list[int]]
+    algo: str
+    imitation: ImitationConfig
+    rl: RLConfig | None
+    dqn: Any
+    eval_every: int
+    val_episodes: int
+    test_episodes: int
+    attention_gif: bool
+    plots: bool
+
+
+def settings_from_config(cfg: DictConfig) -> Stage1Settings:
+    """Turn the composed Hydra config into typed settings; every error names its key."""
+    seed = cfg.seed
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ConfigError(f"seed must be a non-negative int, got {seed!r}")
+    env = build(EnvConfig, cfg.env, "env")
+    spec = build(FeatureSpec, cfg.features, "features")
+    network = OmegaConf.to_container(cfg.network, resolve=True)
+    for key in ("mlp1_dims", "mlp2_dims", "attention_dims", "mlp3_dims"):
+        dims = network.get(key)
+        if not isinstance(dims, list) or not dims or any(not isinstance(d, int) or d < 1 for d in dims):
+            raise ConfigError(f"network.{key} must be a list of positive ints, got {dims!r}")
+    name = cfg.algo.get("name")
+    if name not in ("sarl", "sb3_dqn"):
+        raise ConfigError(f"algo.name must be 'sarl' or 'sb3_dqn', got {name!r}")
+    imitation = build(ImitationConfig, dict(cfg.algo.imitation) | {"seed": seed}, "algo.imitation")
+    require_positive({"episodes": imitation.episodes, "epochs": imitation.epochs,
+                      "batch_size": imitation.batch_size, "lr": imitation.lr}, "algo.imitation")
+    rl = dqn = None
+    if name == "sarl":
+        rl = build(RLConfig, dict(cfg.algo.rl) | {"seed": seed}, "algo.rl")
+        require_positive({"episodes": rl.episodes, "batch_size": rl.batch_size, "capacity": rl.capacity,
+                          "lr": rl.lr, "target_update_episodes": rl.target_update_episodes}, "algo.rl")
+    else:
+        from attention_rl.sb3_dqn import DQNConfig
+
+        dqn_values = dict(cfg.algo.dqn)
+        dqn_values.pop("checkpoint_every_steps", None)
+        dqn = build(DQNConfig, dqn_values | {"seed": seed}, "algo.dqn")
+        require_positive({"total_timesteps": dqn.total_timesteps, "batch_size": dqn.batch_size}, "algo.dqn")
+    require_positive({"every_episodes": cfg.eval.every_episodes, "val_episodes": cfg.eval.val_episodes,
+                      "test_episodes": cfg.eval.test_episodes}, "eval")
+    return Stage1Settings(
+        seed=seed, resume=bool(cfg.resume), env=env, spec=spec, network=network, algo=name,
+        imitation=imitation, rl=rl, dqn=dqn, eval_every=int(cfg.eval.every_episodes),
+        val_episodes=int(cfg.eval.val_episodes), test_episodes=int(cfg.eval.test_episodes),
+        attention_gif=bool(cfg.eval.attention_gif), plots=bool(cfg.plots),
+    )
+
+
+def make_env(settings: Stage1Settings, render: bool = False) -> CrowdEnv:
+    return CrowdEnv(dataclasses.replace(settings.env), render_mode="rgb_array" if render else None)
+
+
+def make_network(settings: Stage1Settings) -> ValueNetwork:
+    return ValueNetwork(settings.spec, **settings.network)
+
+
+# ------------------------------------------------------------------------------------------------
+# imitation (checkpointed as one unit: demonstrations are cheap to redo, but we keep them anyway)
+# ------------------------------------------------------------------------------------------------
+def imitation_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, ckpt_dir: Path,
+                    logger: Any) -> tuple[Any, dict[str, Any]]:
+    path = ckpt_dir / "imitation.pt"
+    from attention_rl.memory import ReplayMemory
+
+    capacity = settings.rl.capacity if settings.rl else 100_000
+    if settings.resume and path.exists():
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        net.load_state_dict(state["net"])
+        memory = ReplayMemory(capacity, settings.env.max_humans)
+        memory.load_state_dict(state["memory"])
+        log.info("resume: imitation restored from %s", path)
+        return memory, dict(state["summary"])
+    log.info("imitation: %d ORCA demonstrations, %d epochs", settings.imitation.episodes, settings.imitation.epochs)
+    result = run_imitation(env, net, settings.imitation, logger=logger, capacity=capacity)
+    summary = {"epoch_losses": [float(x) for x in result.epoch_losses],
+               "demo_stats": {k: float(v) for k, v in result.demo_stats.items()},
+               "seconds_collect": result.seconds_collect, "seconds_train": result.seconds_train}
+    atomic_torch_save({"net": net.state_dict(), "memory": result.memory.state_dict(), "summary": summary}, path)
+    log.info("imitation done: final loss %.5f, demos %s", result.epoch_losses[-1], summary["demo_stats"])
+    return result.memory, summary
+
+
+# ------------------------------------------------------------------------------------------------
+# RL (SARL): episodes in chunks between validations; checkpoint every few episodes
+# ------------------------------------------------------------------------------------------------
+def validation_seeds_config(settings: Stage1Settings) -> EvalConfig:
+    return EvalConfig(episodes=settings.val_episodes, seed=settings.seed + VALIDATION_SEED_OFFSET,
+                      gamma=settings.rl.gamma if settings.rl else settings.imitation.gamma)
+
+
+def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: ValueNetwork, memory: Any,
+             run_dir: Path, ckpt_dir: Path, logger: Any) -> tuple[RLTrainer, list[dict[str, Any]]]:
+    cfg = settings.rl
+    trainer = RLTrainer(env, net, cfg, memory=memory, logger=logger)
+    rl_ckpt = ckpt_dir / "rl.pt"
+    validation_path = run_dir / "validation.csv"
+    validations: list[dict[str, Any]] = []
+    if settings.resume and rl_ckpt.exists():
+        trainer.resume(rl_ckpt)
+        state = torch.load(rl_ckpt, map_location="cpu", weights_only=True)
+        validations = list(state.get("validations", []))
+        log.info("resume: RL continues at episode %d of %d", trainer.episode, cfg.episodes)
+    else:
+        trainer.update_target()  # the target starts from the imitation network
+
+    def save() -> None:
+        state = trainer.state_dict()
+        state["validations"] = validations
+        atomic_torch_save(state, rl_ckpt)
+        write_history(trainer.history, run_dir / "metrics.csv")
+        pd.DataFrame(validations).to_csv(validation_path, index=False)
+
+    every_ckpt = max(1, cfg.checkpoint_every_episodes or settings.eval_every)
+    progress = tqdm(total=cfg.episodes, initial=trainer.episode, desc="RL episodes", unit="ep",
+                    mininterval=2.0, dynamic_ncols=True)
+    while trainer.episode < cfg.episodes:
+        row = trainer.train_episode()
+        progress.update(1)
+        progress.set_postfix(event=row["event"], eps=f"{row['epsilon']:.2f}", loss=f"{row['loss']:.4f}",
+                             refresh=False)
+        if trainer.episode % settings.eval_every == 0 or trainer.episode == cfg.episodes:
+            summary = evaluate(eval_env, {"sarl_greedy": greedy_policy(net, cfg.gamma)},
+                               _seeds(validation_seeds_config(settings)), cfg.gamma)
+            record = {"episode": trainer.episode, "epsilon": epsilon_at(cfg, trainer.episode - 1),
+                      **summary.loc["sarl_greedy"].to_dict()}
+            validations.append({k: float(v) for k, v in record.items()})
+            log.info("validation at episode %d: success %.3f collision %.3f time %.2f s",
+                     trainer.episode, record["success_rate"], record["collision_rate"], record["mean_time_to_goal"])
+            for key in ("success_rate", "collision_rate", "mean_time_to_goal", "mean_discounted_reward"):
+                logger.record(f"validation/{key}", record[key])
+            logger.dump(trainer.episode)
+            save()
+        elif trainer.episode % every_ckpt == 0:
+            save()
+    progress.close()
+    save()
+    return trainer, validations
+
+
+def _seeds(config: EvalConfig) -> list[int]:
+    from attention_rl.evaluate import eval_seeds
+
+    return eval_seeds(config)
+
+
+def write_history(history: list[dict[str, Any]], path: Path) -> None:
+    """Rewritten whole from the checkpointed history, so a resumed run neither loses nor repeats rows."""
+    tmp = path.with_suffix(".csv.tmp")
+    pd.DataFrame(history).to_csv(tmp, index=False)
+    tmp.replace(path)
+
+
+# ------------------------------------------------------------------------------------------------
+# SB3 DQN (second algorithm)
+# ------------------------------------------------------------------------------------------------
+def dqn_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, cfg: DictConfig, run_dir: Path,
+              ckpt_dir: Path, logger: Any) -> Any:
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    from attention_rl.sb3_dqn import make_dqn
+
+    zip_path = ckpt_dir / "dqn_last.zip"
+    if settings.resume and zip_path.exists():
+        model = DQN.load(zip_path, env=env, device="cpu")
+        buffer_path = ckpt_dir / "dqn_replay_buffer.pkl"
+        if buffer_path.exists():
+            model.load_replay_buffer(buffer_path)
+        log.info("resume: DQN continues at step %d of %d", model.num_timesteps, settings.dqn.total_timesteps)
+    else:
+        model = make_dqn(env, settings.dqn, warm_start=net, spec=settings.spec)
+    model.set_logger(logger)
+    every = int(cfg.algo.dqn.get("checkpoint_every_steps", 10_000))
+
+    class AtomicCheckpoint(CheckpointCallback):
+        """SB3's checkpoint callback, but each save goes to a temporary file first, then renamed."""
+
+        def _on_step(self) -> bool:
+            if self.n_calls % self.save_freq == 0:
+                tmp = ckpt_dir / "dqn_last.tmp.zip"
+                self.model.save(tmp)
+                tmp.replace(zip_path)
+                self.model.save_replay_buffer(ckpt_dir / "dqn_replay_buffer.tmp.pkl")
+                (ckpt_dir / "dqn_replay_buffer.tmp.pkl").replace(ckpt_dir / "dqn_replay_buffer.pkl")
+            return True
+
+    remaining = settings.dqn.total_timesteps - model.num_timesteps
+    if remaining > 0:
+        model.learn(total_timesteps=remaining, callback=AtomicCheckpoint(every, str(ckpt_dir)),
+                    reset_num_timesteps=False, progress_bar=False)
+    tmp = ckpt_dir / "dqn_last.tmp.zip"
+    model.save(tmp)
+    tmp.replace(zip_path)
+    return model
+
+
+# ------------------------------------------------------------------------------------------------
+# outputs: test evaluation, scorer, plots
+# ------------------------------------------------------------------------------------------------
+def plot_training_curves(history: pd.DataFrame, validations: pd.DataFrame, path: Path) -> None:
+    """Return, success rate, epsilon and loss per episode (rolling means) and validation success."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if history.empty:
+        return
+    window = max(1, len(history) // 50)
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    ep = history["episode"]
+    axes[0, 0].plot(ep, history["discounted_return"].rolling(window, min_periods=1).mean())
+    axes[0, 0].set_title("discounted return (rolling mean)")
+    success = (history["event"] == "success").astype(float).rolling(window, min_periods=1).mean()
+    axes[0, 1].plot(ep, success, label="training episodes")
+    if not validations.empty:
+        axes[0, 1].plot(validations["episode"], validations["success_rate"], "o-", label="validation")
+    axes[0, 1].set_title("success rate")
+    axes[0, 1].legend()
+    axes[1, 0].plot(ep, history["epsilon"])
+    axes[1, 0].set_title("epsilon")
+    axes[1, 1].plot(ep, history["loss"].rolling(window, min_periods=1).mean())
+    axes[1, 1].set_yscale("log")
+    axes[1, 1].set_title("TD loss (rolling mean)")
+    for ax in axes.flat:
+        ax.set_xlabel("episode")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def attention_episode(settings: Stage1Settings, net: ValueNetwork, gamma: float, run_dir: Path) -> None:
+    """One test episode drawn with each human's attention weight (GIF + the busiest frame as PNG)."""
+    from attention_rl.obs import observation_features
+    from attention_rl.rl import greedy_action
+    from crowdenv.render import save_episode
+
+    env = make_env(settings, render=True)
+    obs, _ = env.reset(seed=settings.seed)
+    frames, done = [], False
+    while not done:
+        with torch.no_grad():
+            _, weights = net(observation_features(obs, settings.spec))
+        env.set_attention(weights.reshape(-1)[1:1 + env.num_humans].numpy())
+        frames.append(env.render())
+        obs, _, terminated, truncated, _ = env.step(greedy_action(env, net, obs, gamma))
+        done = terminated or truncated
+    frames.append(env.render())
+    save_episode(frames, run_dir / "attention_episode.gif")
+    import imageio.v2 as imageio
+
+    imageio.imwrite(run_dir / "attention_episode.png", frames[len(frames) // 2])
+    env.close()
+
+
+@hydra.main(config_path="../conf", config_name="stage1", version_base="1.3")
+def main(cfg: DictConfig) -> dict[str, Any]:
+    settings = settings_from_config(cfg)
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    ckpt_dir = run_dir / "checkpoints"
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    seed_everything(settings.seed)
+    started = time.perf_counter()
+
+    env = make_env(settings)
+    env.action_space.seed(settings.seed)
+    eval_env = make_env(settings)
+    net = make_network(settings)
+    logger = make_logger(run_dir / "logs")
+    memory, imitation_summary = imitation_phase(settings, env, net, ckpt_dir, logger)
+
+    gamma = settings.rl.gamma if settings.rl else settings.dqn.gamma
+    if settings.algo == "sarl":
+        trainer, validation_rows = rl_phase(settings, env, eval_env, net, memory, run_dir, ckpt_dir, logger)
+        policy = greedy_policy(net, gamma)
+        scorer_source: Any = net
+        history, validations = pd.DataFrame(trainer.history), pd.DataFrame(validation_rows)
+    else:
+        from attention_rl.sb3_dqn import dqn_policy, dqn_scorer
+
+        model = dqn_phase(settings, env, net, cfg, run_dir, ckpt_dir, logger)
+        policy = dqn_policy(model)
+        scorer_source = dqn_scorer(model)
+        history, validations = pd.DataFrame(), pd.DataFrame()
+
+    log.info("test: %d episodes for the trained policy and the ORCA demonstrator", settings.test_episodes)
+    test_cfg = EvalConfig(episodes=settings.test_episodes, seed=settings.seed, gamma=gamma)
+    summary = evaluate(eval_env, {settings.algo: policy, "orca_demonstrator": orca_policy()}, _seeds(test_cfg),
+                       gamma, out_dir=run_dir / "eval")
+    log.info("test results:\n%s", (run_dir / "eval" / "summary.md").read_text())
+
+    metrics = {"algo": settings.algo, "seed": settings.seed, "ego_visible": settings.env.ego_visible,
+               "scenario": settings.env.scenario, "human_num": settings.env.human_num,
+               "test": {name: {k: (float(v) if isinstance(v, (int, float, np.number)) else v)
+                               for k, v in row.items()} for name, row in summary.to_dict("index").items()},
+               "imitation": imitation_summary, "wall_seconds": time.perf_counter() - started}
+    provenance = {"config": OmegaConf.to_container(cfg, resolve=True), "code_revision": code_revision(),
+                  "training_metrics": metrics}
+    export_scorer(scorer_source, run_dir / "scorer.pt", provenance)
+    (run_dir / "stage1_metrics.json").write_text(json.dumps(metrics, indent=2, default=str))
+    if settings.plots and settings.algo == "sarl":
+        plot_training_curves(history, validations, run_dir / "training_curves.png")
+    if settings.attention_gif and settings.algo == "sarl":
+        attention_episode(settings, net, gamma, run_dir)
+    log.info("stage 1 done in %.1f s; scorer at %s", metrics["wall_seconds"], run_dir / "scorer.pt")
+    return metrics
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,291 @@
+"""Stage 2: train the (Attention-)Social-LSTM on one ETH/UCY fold and evaluate it by ADE/FDE.
+
+``python -m pipelines.stage2_predict [data.fold=hotel] [predictor.fusion=none|embed|weighted]
+[predictor=constant_velocity|linear] [data=synthetic] [preset=quick] [seed=1] [resume=true]``
+
+The run directory receives ``metrics.json`` (the schema that ``pipelines.report`` reads), ``metrics.csv``
+(one row per epoch), ``checkpoints/{last,best}.pt``, TensorBoard logs (``tb/``), ``data_report.json``
+(every file's counts of rows, split and dropped tracks, windows), the paper's four training curves and
+trajectory plots with the attention given to each neighbour.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from pipelines.config import ConfigError, build, code_revision, repo_root, require_positive, seed_everything
+from predictor import baselines, metrics
+from predictor.data import DataConfig, WindowSet, load_split
+
+log = logging.getLogger("stage2")
+
+PREDICTORS = ("social_lstm", "constant_velocity", "linear")
+BASELINES = {"constant_velocity": baselines.constant_velocity, "linear": baselines.linear_fit}
+
+
+def default_scorer_path() -> Path:
+    """The scorer trained by stage 1 that ships with the project."""
+    return repo_root() / "attention_rl" / "assets" / "scorer.pt"
+
+
+@dataclasses.dataclass
+class Stage2Settings:
+    seed: int
+    resume: bool
+    predictor: str
+    data_name: str
+    data: DataConfig
+    synthetic: Any
+    model: Any
+    train: Any
+    scorer_path: Path | None
+    n_samples: int
+    plots: bool
+    trajectory_plots: int
+
+
+def settings_from_config(cfg: DictConfig) -> Stage2Settings:
+    """Validate every group before any work starts; errors name the key."""
+    seed = cfg.seed
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ConfigError(f"seed must be a non-negative int, got {seed!r}")
+    data_name = cfg.data.get("name")
+    if data_name not in ("eth_ucy", "synthetic"):
+        raise ConfigError(f"data.name must be 'eth_ucy' or 'synthetic', got {data_name!r}")
+    synthetic = None
+    if data_name == "synthetic":
+        from predictor.synthetic import SyntheticConfig
+
+        synthetic = build(SyntheticConfig, cfg.data.synthetic, "data.synthetic")
+    data = build(DataConfig, cfg.data, "data", ignore=("name", "synthetic"))
+    if data_name == "eth_ucy":
+        from predictor.data import resolve_data_root
+
+        try:
+            data = dataclasses.replace(data, root=str(resolve_data_root(data.root)))
+        except FileNotFoundError as error:
+            raise ConfigError(f"data.root: {error}") from error
+    name = cfg.predictor.get("name")
+    if name not in PREDICTORS:
+        raise ConfigError(f"predictor.name must be one of {list(PREDICTORS)}, got {name!r}")
+    model = train = None
+    scorer_path = None
+    if name == "social_lstm":
+        from predictor.model import ModelConfig
+        from predictor.train import TrainConfig
+
+        model = build(ModelConfig, cfg.predictor, "predictor", ignore=("name",))
+        train = build(TrainConfig, dict(cfg.train) | {"seed": seed}, "train")
+        if model.uses_attention:
+            scorer_path = Path(cfg.scorer.path) if cfg.scorer.path else default_scorer_path()
+            if not scorer_path.is_file():
+                raise ConfigError(f"scorer.path: no scorer file at {scorer_path} (train one with "
+                                  f"`python -m pipelines.stage1_rl` and pass scorer.path=<run dir>/scorer.pt)")
+    require_positive({"n_samples": cfg.eval.n_samples}, "eval")
+    if int(cfg.eval.trajectory_plots) < 0:
+        raise ConfigError(f"eval.trajectory_plots must be >= 0, got {cfg.eval.trajectory_plots}")
+    return Stage2Settings(seed=seed, resume=bool(cfg.resume), predictor=name, data_name=data_name, data=data,
+                          synthetic=synthetic, model=model, train=train, scorer_path=scorer_path,
+                          n_samples=int(cfg.eval.n_samples), plots=bool(cfg.eval.plots),
+                          trajectory_plots=int(cfg.eval.trajectory_plots))
+
+
+def prepare_data(settings: Stage2Settings) -> dict[str, WindowSet]:
+    """Train/val/test windows of the fold (synthetic recordings are generated on first use)."""
+    data = settings.data
+    if settings.data_name == "synthetic":
+        from predictor.synthetic import make_synthetic_dataset
+
+        root = make_synthetic_dataset(data.root, settings.synthetic)
+        data = dataclasses.replace(data, root=str(root))
+    return {split: load_split(data, split) for split in ("train", "val", "test")}
+
+
+def baseline_metrics(test_set: WindowSet) -> dict[str, dict[str, Any]]:
+    """Constant velocity and linear fits on exactly the windows the model is scored on."""
+    truth = test_set.future()
+    out = {}
+    for name, fn in BASELINES.items():
+        pred = fn(test_set.observed(), test_set.pred_len)
+        out[name] = metrics.summary(pred, truth, test_set.traj_file_stem)
+    return out
+
+
+def tensorboard_logger(run_dir: Path):
+    """A callable for predictor.train.train that logs each epoch to TensorBoard and the console."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(log_dir=str(run_dir / "tb"))
+
+    def emit(record: dict[str, Any]) -> None:
+        epoch = record.get("epoch")
+        if epoch is None:
+            log.info("%s", record)
+            return
+        for key, value in record.items():
+            if key != "epoch" and isinstance(value, (int, float)):
+                writer.add_scalar(f"stage2/{key}", value, epoch)
+        writer.flush()
+        log.info("epoch %d: train NLL %.4f  val NLL %.4f  val ADE %.3f  val FDE %.3f  (%.1f s)", epoch,
+                 record["train_loss"], record["val_loss"], record["val_ade"], record["val_fde"], record["seconds"])
+
+    return emit, writer
+
+
+def plot_curves(history: list[dict[str, Any]], path: Path) -> None:
+    """The paper's four figures: train loss, validation loss, validation ADE and FDE per epoch."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not history:
+        return
+    epochs = [h["epoch"] for h in history]
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    for ax, key, title in zip(axes.flat, ("train_loss", "val_loss", "val_ade", "val_fde"),
+                              ("training loss (NLL)", "validation loss (NLL)", "validation ADE (m)",
+                               "validation FDE (m)")):
+        ax.plot(epochs, [h[key] for h in history], "o-")
+        ax.set_title(title)
+        ax.set_xlabel("epoch")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_trajectories(model: Any, test_set: WindowSet, scorer: Any, count: int, out_dir: Path) -> list[Path]:
+    """Observed, true and predicted tracks of the busiest test windows, with the last observed frame's
+    attention of each pedestrian to its neighbours drawn as line width."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import torch
+
+    from predictor.rollout import make_batch, rollout
+
+    sizes = np.diff(test_set.window_start)
+    chosen = np.argsort(-sizes, kind="stable")[: max(0, count)]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for w in chosen:
+        batch = make_batch(test_set, np.array([w]))
+        obs_len = test_set.obs_len
+        result = rollout(model, batch.positions[:, :obs_len], batch.pairs, scorer, obs_len, test_set.pred_len,
+                         test_set.dt)
+        pos = batch.positions.numpy()
+        pred = result.predictions.numpy()
+        fig, ax = plt.subplots(figsize=(6, 6))
+        if result.attention is not None:
+            weights = result.attention[obs_len - 1].numpy()  # weights at the last observed frame
+            i, j = batch.pairs.i.numpy(), batch.pairs.j.numpy()
+            last = pos[:, obs_len - 1]
+            for a, b, wt in zip(i, j, weights):
+                if wt > 0.05:
+                    ax.plot(*zip(last[a], last[b]), color="tab:orange", alpha=0.5, linewidth=4 * float(wt))
+        for k in range(pos.shape[0]):
+            ax.plot(pos[k, :obs_len, 0], pos[k, :obs_len, 1], "k.-", linewidth=1)
+            ax.plot(pos[k, obs_len - 1:, 0], pos[k, obs_len - 1:, 1], "g.-", linewidth=1, alpha=0.7)
+            ax.plot(np.r_[pos[k, obs_len - 1, 0], pred[k, :, 0]], np.r_[pos[k, obs_len - 1, 1], pred[k, :, 1]],
+                    "r.--", linewidth=1)
+        ax.set_title(f"{test_set.file_stem[w]} frame {int(test_set.frame_ids[w])}: observed (black), "
+                     f"truth (green), prediction (red)", fontsize=8)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        path = out_dir / f"window_{int(w)}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    del torch
+    return paths
+
+
+def json_ready(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return float(value)
+    return value
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
+    """The whole stage for one (fold, predictor, seed); returns what metrics.json holds."""
+    settings = settings_from_config(cfg)
+    seed_everything(settings.seed)
+    started = time.perf_counter()
+    sets = prepare_data(settings)
+    (run_dir / "data_report.json").write_text(json.dumps(json_ready(
+        {split: ws.report for split, ws in sets.items()}), indent=2, default=str))
+    for split, ws in sets.items():
+        log.info("%s: %d windows, %d trajectories", split, len(ws), ws.n_trajectories)
+    test_set = sets["test"]
+    record: dict[str, Any] = {"fold": settings.data.fold, "data": settings.data_name, "model": settings.predictor,
+                              "fusion": None, "seed": settings.seed}
+    base = baseline_metrics(test_set)
+
+    if settings.predictor in BASELINES:
+        result = base[settings.predictor]
+        record |= {"ade": result["ade"], "fde": result["fde"], "ade_best_of_20": None, "fde_best_of_20": None,
+                   "n_windows": len(test_set), "n_trajectories": test_set.n_trajectories,
+                   "per_file": result["per_file"]}
+    else:
+        from attention_rl.scorer import load_scorer
+        from predictor.train import evaluate, load_checkpoint, train
+
+        scorer = load_scorer(settings.scorer_path) if settings.scorer_path else None
+        emit, writer = tensorboard_logger(run_dir)
+        history = train(settings.model, settings.train, sets["train"], sets["val"], scorer, run_dir,
+                        resume=settings.resume, logger=emit)
+        writer.close()
+        best = Path(run_dir) / settings.train.checkpoint_dir / "best.pt"
+        model, ckpt = load_checkpoint(best)
+        log.info("evaluating the best checkpoint (epoch %d) on %d test windows", ckpt["epoch"], len(test_set))
+        result = evaluate(model, test_set, scorer, n_samples=settings.n_samples, seed=settings.seed,
+                          batch_windows=settings.train.eval_batch_windows, max_pairs=settings.train.eval_max_pairs)
+        n = settings.n_samples
+        record |= {"fusion": settings.model.fusion, "ade": result["ade"], "fde": result["fde"],
+                   "ade_best_of_20": result.get(f"ade_best_of_{n}") if n == 20 else None,
+                   "fde_best_of_20": result.get(f"fde_best_of_{n}") if n == 20 else None,
+                   f"ade_best_of_{n}": result.get(f"ade_best_of_{n}"),
+                   f"fde_best_of_{n}": result.get(f"fde_best_of_{n}"),
+                   "n_windows": result["n_windows"], "n_trajectories": result["n_trajectories"],
+                   "per_file": result["per_file"], "best_epoch": int(ckpt["epoch"]),
+                   "epochs": len(history),
+                   "scorer": str(settings.scorer_path) if settings.scorer_path else None}
+        if settings.plots:
+            plot_curves(history, run_dir / "training_curves.png")
+            plot_trajectories(model, test_set, scorer, settings.trajectory_plots, run_dir / "trajectories")
+    record |= {"baselines": base, "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
+               "config": OmegaConf.to_container(cfg, resolve=True)}
+    (run_dir / "metrics.json").write_text(json.dumps(json_ready(record), indent=2, default=str))
+    log.info("%s on fold %s: ADE %.3f m, FDE %.3f m (constant velocity %.3f / %.3f)", settings.predictor,
+             settings.data.fold, record["ade"], record["fde"], base["constant_velocity"]["ade"],
+             base["constant_velocity"]["fde"])
+    return record
+
+
+@hydra.main(config_path="../conf", config_name="stage2", version_base="1.3")
+def main(cfg: DictConfig) -> float:
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    record = run(cfg, run_dir)
+    return float(record["ade"])
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,341 @@
+"""Stage 2 model: a Social-LSTM (Alahi et al. 2016) whose LSTM input also carries attention scores.
+
+Conventions (see DESIGN.md, "Stage 2 model"):
+
+* **Displacements, not positions.** The position embedding sees the displacement
+  ``x_t - x_{t-1}`` (zero at a window's first frame) and the Gaussian head predicts the next
+  displacement ``x_{t+1} - x_t``. Displacements are translation invariant, so a model trained on
+  one scene's coordinate origin does not learn that origin (ETH/UCY scenes have very different
+  extents), and their scale (~0.5 m per 0.4 s) suits an un-normalised Linear(2, 64).
+  The social grid still uses absolute positions, but only their differences (x_j - x_i).
+* **Many windows per batch.** A batch is several whole windows with their pedestrians
+  flattened into N rows; :class:`PairIndex` lists the ordered pairs (i, j), i != j, of the same
+  window, so nothing is pooled across windows. Pooling is an ``index_add`` over the pairs
+  that fall into the target's grid this step; there is no loop over pedestrians.
+* **Social grid.** ``grid_size x grid_size`` cells covering a square of side
+  ``neighborhood_size`` metres centred on the target, in the world frame. Neighbour j at
+  offset d = x_j - x_i is in cell ``ix = floor(d_x / cell + G/2)`` (same for y), cells outside
+  ``[0, G)`` are ignored, flat cell index ``iy * G + ix``; the pooled tensor is flattened cell-major
+  (``cell * D + feature``). Default 4 m / 4 cells = 1 m cells, the scale of CrowdNav's map.
+* **Fusion** of the scorer's weights a_ij (row i = target over neighbours j):
+  ``embed`` (paper): ReLU(Linear(1, 64)(a_ij)) pooled in the same grid -> 1024 -> Linear + ReLU,
+  the third part of the LSTM input (192); ``weighted``: a_ij scales neighbour j's embedded hidden
+  state in the social tensor (input 128); ``none``: plain Social-LSTM (input 128, no scorer).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+FUSIONS = ("embed", "weighted", "none")
+
+
+@dataclass
+class ModelConfig:
+    """Paper's sizes as defaults; mirrored by conf/predictor YAML."""
+
+    fusion: str = "embed"  # embed | weighted | none
+    embedding_dim: int = 64  # position / social / attention embeddings
+    hidden_dim: int = 128  # LSTM state
+    grid_size: int = 4  # cells per side of the social grid
+    neighborhood_size: float = 4.0  # side of the social grid in metres (cells of 1 m)
+    dropout: float = 0.1  # on each embedding's output (position, social, attention)
+    log_sigma_min: float = -6.0  # clamp of log sigma (metres): sigma in [2.5 mm, 20 m]
+    log_sigma_max: float = 3.0
+    rho_max: float = 1.0 - 1e-4  # |rho| <= rho_max keeps the covariance positive definite
+
+    def __post_init__(self) -> None:
+        if self.fusion not in FUSIONS:
+            raise ValueError(f"predictor.fusion must be one of {FUSIONS}, got {self.fusion!r}")
+        for name in ("embedding_dim", "hidden_dim", "grid_size"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"predictor.{name} must be >= 1, got {getattr(self, name)}")
+        if not self.neighborhood_size > 0:
+            raise ValueError(f"predictor.neighborhood_size must be > 0, got {self.neighborhood_size}")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"predictor.dropout must be in [0, 1), got {self.dropout}")
+        if not self.log_sigma_min < self.log_sigma_max:
+            raise ValueError(f"predictor.log_sigma_min {self.log_sigma_min} must be < log_sigma_max "
+                             f"{self.log_sigma_max}")
+        if not 0.0 < self.rho_max < 1.0:
+            raise ValueError(f"predictor.rho_max must be in (0, 1), got {self.rho_max}")
+
+    @property
+    def uses_attention(self) -> bool:
+        return self.fusion != "none"
+
+    @property
+    def cell_size(self) -> float:
+        return self.neighborhood_size / self.grid_size
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "ModelConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"ModelConfig: unknown fields {sorted(unknown)}")
+        return cls(**d)
+
+
+# ----------------------------------------------------------------------------------------------
+# batches of whole windows
+
+
+@dataclass
+class PairIndex:
+    """Ordered pairs (i, j), i != j, within each window of a batch, plus a padded layout.
+
+    Pedestrian rows are window-contiguous: window w owns rows ``[offsets[w], offsets[w+1])``.
+    Pairs are ordered by window, then target i, then neighbour j (the canonical order that the
+    attention cache in :mod:`predictor.rollout` also uses). ``slot`` places each row in a
+    (W, P_max) padded layout (for the scorer, which works frame by frame on padded scenes).
+    """
+
+    offsets: Tensor  # (W+1,) long
+    i: Tensor  # (E,) long, target rows
+    j: Tensor  # (E,) long, neighbour rows
+    window: Tensor  # (N,) long, window of each row
+    local: Tensor  # (N,) long, index of each row inside its window
+    max_size: int  # P_max
+
+    @property
+    def n_windows(self) -> int:
+        return int(self.offsets.numel() - 1)
+
+    @property
+    def n_peds(self) -> int:
+        return int(self.offsets[-1])
+
+    @property
+    def n_pairs(self) -> int:
+        return int(self.i.numel())
+
+    @property
+    def slot(self) -> Tensor:
+        """Row -> flat index into a (W * P_max) padded layout."""
+        return self.window * self.max_size + self.local
+
+    @property
+    def pair_slot(self) -> Tensor:
+        """Pair -> flat index into a (W, P_max, P_max) attention array."""
+        return (self.window[self.i] * self.max_size + self.local[self.i]) * self.max_size + self.local[self.j]
+
+    @classmethod
+    def from_sizes(cls, sizes: Tensor | np.ndarray | list[int]) -> "PairIndex":
+        sizes_t = torch.as_tensor(np.asarray(sizes), dtype=torch.long).reshape(-1)
+        if sizes_t.numel() == 0:
+            raise ValueError("PairIndex needs at least one window")
+        if int(sizes_t.min()) < 1:
+            raise ValueError(f"PairIndex: every window needs >= 1 pedestrian, sizes {sizes_t.tolist()}")
+        offsets = torch.zeros(sizes_t.numel() + 1, dtype=torch.long)
+        offsets[1:] = torch.cumsum(sizes_t, 0)
+        W = sizes_t.numel()
+        window = torch.repeat_interleave(torch.arange(W), sizes_t)
+        local = torch.arange(int(offsets[-1])) - offsets[window]
+        # all P_w^2 (i, j) of each window, then drop i == j
+        sq = sizes_t * sizes_t
+        pw = torch.repeat_interleave(torch.arange(W), sq)
+        sq_off = torch.zeros(W + 1, dtype=torch.long)
+        sq_off[1:] = torch.cumsum(sq, 0)
+        q = torch.arange(int(sq_off[-1])) - sq_off[pw]
+        size_p = sizes_t[pw]
+        li, lj = q // size_p, q % size_p
+        keep = li != lj
+        base = offsets[pw][keep]
+        return cls(offsets=offsets, i=base + li[keep], j=base + lj[keep], window=window, local=local,
+                   max_size=int(sizes_t.max()))
+
+    @classmethod
+    def from_offsets(cls, offsets: Tensor | np.ndarray) -> "PairIndex":
+        off = torch.as_tensor(np.asarray(offsets), dtype=torch.long)
+        return cls.from_sizes(off[1:] - off[:-1])
+
+    def to(self, device: torch.device | str) -> "PairIndex":
+        return dataclasses.replace(self, offsets=self.offsets.to(device), i=self.i.to(device),
+                                   j=self.j.to(device), window=self.window.to(device),
+                                   local=self.local.to(device))
+
+
+def grid_cells(positions: Tensor, pairs: PairIndex, config: ModelConfig) -> tuple[Tensor, Tensor]:
+    """Pairs whose neighbour lies in the target's grid, and their flat (target, cell) index.
+
+    positions (..., N, 2) -> (inside (..., E) bool, index (..., E) long = i * G^2 + iy * G + ix;
+    the index is only meaningful where ``inside``).
+    """
+    G = config.grid_size
+    d = positions[..., pairs.j, :] - positions[..., pairs.i, :]
+    cell = torch.floor(d / config.cell_size + G / 2)
+    inside = ((cell >= 0) & (cell < G)).all(dim=-1)
+    cell = cell.clamp(0, G - 1).long()
+    return inside, pairs.i * (G * G) + cell[..., 1] * G + cell[..., 0]
+
+
+def pool(values: Tensor, index: Tensor, n_peds: int, config: ModelConfig) -> Tensor:
+    """Sum-pool per-pair values (M, D) into their (target, cell) -> (N, G^2 * D), cell-major."""
+    G2 = config.grid_size**2
+    out = values.new_zeros(n_peds * G2, values.shape[-1])
+    out.index_add_(0, index, values)
+    return out.view(n_peds, G2 * values.shape[-1])
+
+
+# ----------------------------------------------------------------------------------------------
+# bivariate Gaussian
+
+
+@dataclass
+class Gaussian2D:
+    """Per-row bivariate Gaussian over the next displacement."""
+
+    mu: Tensor  # (..., 2)
+    log_sigma: Tensor  # (..., 2), clamped
+    rho: Tensor  # (...,), |rho| <= rho_max
+
+    @property
+    def sigma(self) -> Tensor:
+        return torch.exp(self.log_sigma)
+
+    def nll(self, target: Tensor) -> Tensor:
+        """Negative log-likelihood of target (..., 2), elementwise (...)."""
+        sigma = self.sigma
+        z = (target - self.mu) / sigma
+        one_m_r2 = 1.0 - self.rho * self.rho
+        q = (z[..., 0] ** 2 + z[..., 1] ** 2 - 2.0 * self.rho * z[..., 0] * z[..., 1]) / one_m_r2
+        return math.log(2.0 * math.pi) + self.log_sigma.sum(-1) + 0.5 * torch.log(one_m_r2) + 0.5 * q
+
+    def sample(self, generator: torch.Generator | None = None) -> Tensor:
+        e = torch.randn(self.mu.shape, generator=generator, dtype=self.mu.dtype, device=self.mu.device)
+        s = self.sigma
+        x = self.mu[..., 0] + s[..., 0] * e[..., 0]
+        y = self.mu[..., 1] + s[..., 1] * (self.rho * e[..., 0] + torch.sqrt(1.0 - self.rho**2) * e[..., 1])
+        return torch.stack((x, y), dim=-1)
+
+    def __getitem__(self, index: Any) -> "Gaussian2D":
+        return Gaussian2D(self.mu[index], self.log_sigma[index], self.rho[index])
+
+
+def gaussian_from_raw(raw: Tensor, config: ModelConfig) -> Gaussian2D:
+    """Output layer (..., 5) -> valid Gaussian: sigma = exp(clamped log sigma), rho = tanh, clamped."""
+    log_sigma = raw[..., 2:4].clamp(config.log_sigma_min, config.log_sigma_max)
+    rho = torch.tanh(raw[..., 4]).clamp(-config.rho_max, config.rho_max)
+    return Gaussian2D(raw[..., 0:2], log_sigma, rho)
+
+
+# ----------------------------------------------------------------------------------------------
+# the network
+
+
+class SocialLSTM(nn.Module):
+    """Social-LSTM with optional attention fusion; one :meth:`step` per frame, batched over windows."""
+
+    def __init__(self, config: ModelConfig | None = None) -> None:
+        super().__init__()
+        self.config = config = config or ModelConfig()
+        E, H, G2 = config.embedding_dim, config.hidden_dim, config.grid_size**2
+        self.position_embedding = nn.Linear(2, E)
+        self.hidden_embedding = nn.Linear(H, E)
+        self.social_embedding = nn.Linear(G2 * E, E)
+        n_parts = 2
+        if config.fusion == "embed":
+            self.attention_input = nn.Linear(1, E)
+            self.attention_embedding = nn.Linear(G2 * E, E)
+            n_parts = 3
+        self.dropout = nn.Dropout(config.dropout)
+        self.cell = nn.LSTMCell(n_parts * E, H)
+        self.output = nn.Linear(H, 5)
+
+    @property
+    def input_dim(self) -> int:
+        return self.cell.input_size
+
+    def init_state(self, n: int, device: torch.device | str | None = None) -> tuple[Tensor, Tensor]:
+        H = self.config.hidden_dim
+        dev = device if device is not None else self.output.weight.device
+        return torch.zeros(n, H, device=dev), torch.zeros(n, H, device=dev)
+
+    def step(
+        self,
+        displacement: Tensor,
+        positions: Tensor,
+        state: tuple[Tensor, Tensor],
+        pairs: PairIndex,
+        attention: Tensor | None = None,
+        cells: tuple[Tensor, Tensor] | None = None,
+    ) -> tuple[Tensor, tuple[Tensor, Tensor]]:
+        """One frame: displacement (N, 2) into this frame, positions (N, 2) at this frame,
+        attention (E,) weights a_ij of this frame (required unless fusion is 'none'),
+        cells = precomputed :func:`grid_cells` of ``positions``. Returns raw output (N, 5), new state.
+        """
+        cfg = self.config
+        h, c = state
+        N = positions.shape[0]
+        if cfg.uses_attention and attention is None:
+            raise ValueError(f"predictor.fusion={cfg.fusion!r} needs attention weights")
+        inside, index = cells if cells is not None else grid_cells(positions, pairs, cfg)
+        sel = torch.nonzero(inside).squeeze(-1)
+        idx = index[sel]
+        neigh = pairs.j[sel]
+
+        parts = [self.dropout(torch.relu(self.position_embedding(displacement)))]
+        e_h = torch.relu(self.hidden_embedding(h))
+        vals = e_h[neigh]
+        if cfg.fusion == "weighted":
+            vals = vals * attention[sel].unsqueeze(-1)  # type: ignore[index]
+        social = pool(vals, idx, N, cfg)
+        parts.append(self.dropout(torch.relu(self.social_embedding(social))))
+        if cfg.fusion == "embed":
+            a = torch.relu(self.attention_input(attention[sel].unsqueeze(-1)))  # type: ignore[index]
+            parts.append(self.dropout(torch.relu(self.attention_embedding(pool(a, idx, N, cfg)))))
+        h, c = self.cell(torch.cat(parts, dim=-1), (h, c))
+        return self.output(h), (h, c)
+
+    def forward(self, positions: Tensor, pairs: PairIndex, attention: Tensor | None = None) -> Tensor:
+        """Teacher forcing over ground truth: positions (N, T, 2), attention (T-1, E) for frames
+        0..T-2 (or more frames; extra ones are ignored). Step t sees frame t and predicts the
+        displacement into frame t+1. Returns raw outputs (N, T-1, 5).
+        """
+        N, T, _ = positions.shape
+        if T < 2:
+            raise ValueError(f"forward needs >= 2 frames, got positions of shape {tuple(positions.shape)}")
+        if self.config.uses_attention:
+            if attention is None:
+                raise ValueError(f"predictor.fusion={self.config.fusion!r} needs attention weights")
+            if attention.shape[0] < T - 1 or attention.shape[1] != pairs.n_pairs:
+                raise ValueError(f"attention shape {tuple(attention.shape)} != ({T - 1}, {pairs.n_pairs})")
+        disp = torch.zeros_like(positions)
+        disp[:, 1:] = positions[:, 1:] - positions[:, :-1]
+        pos_t = positions.transpose(0, 1)[: T - 1]  # (T-1, N, 2)
+        inside, index = grid_cells(pos_t, pairs, self.config)  # all teacher-forced steps at once
+        state = self.init_state(N, positions.device)
+        outs = []
+        for t in range(T - 1):
+            att = attention[t] if attention is not None and self.config.uses_attention else None
+            out, state = self.step(disp[:, t], positions[:, t], state, pairs, att, (inside[t], index[t]))
+            outs.append(out)
+        return torch.stack(outs, dim=1)
+
+    def gaussian(self, raw: Tensor) -> Gaussian2D:
+        return gaussian_from_raw(raw, self.config)
+
+
+def displacement_targets(positions: Tensor) -> Tensor:
+    """Targets of :meth:`SocialLSTM.forward`: x_{t+1} - x_t for t = 0..T-2, (N, T-1, 2)."""
+    return positions[:, 1:] - positions[:, :-1]
+
+
+def sequence_nll(model: SocialLSTM, raw: Tensor, positions: Tensor, from_frame: int = 1) -> Tensor:
+    """Mean NLL over all rows and the predicted frames ``from_frame..T-1`` (target frame index)."""
+    T = positions.shape[1]
+    if not 1 <= from_frame <= T - 1:
+        raise ValueError(f"loss from_frame must be in [1, {T - 1}], got {from_frame}")
+    g = model.gaussian(raw[:, from_frame - 1:])
+    return g.nll(displacement_targets(positions)[:, from_frame - 1:]).mean()

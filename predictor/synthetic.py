@@ -1,0 +1,182 @@
+"""``data=synthetic``: an ETH/UCY-shaped data folder simulated with ORCA humans.
+
+Each recording stem of ETH/UCY (biwi_eth, ..., crowds_zara03) becomes one file of several
+circle-crossing / square-crossing scenes, sampled every ``frame_dt`` = 0.4 s with frame ids
+``frame_step`` = 10 apart, written as ``all_data/<stem>.txt`` and split by scene (not in the middle
+of a track) into ``train/<stem>_train.txt`` and ``val/<stem>_val.txt``; so the folds of
+:mod:`predictor.data` work unchanged (``DataConfig(root=<folder>)``).
+
+DESIGN.md keeps ``predictor`` free of ``crowdenv`` imports: the ORCA solver is imported lazily
+inside :func:`orca_step_function`, only when a synthetic folder is generated without an explicit
+``velocity_fn``, so importing this module (or anything else in ``predictor``) never loads crowdenv.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from predictor.data import RECORDINGS
+
+# (positions, velocities, preferred velocities (B,N,2), radii, max speeds (B,N), active (B,N)) -> (B,N,2)
+VelocityFn = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+SCENARIOS = ("circle_crossing", "square_crossing")
+MANIFEST = "synthetic.json"
+
+
+@dataclass
+class SyntheticConfig:
+    """How the synthetic recordings are simulated (mirrored by conf/data/synthetic.yaml)."""
+
+    scenarios: tuple[str, ...] = SCENARIOS  # scene b of a file uses scenarios[b % len]
+    scenes_per_file: int = 8
+    humans_per_scene: int = 6
+    circle_radius: float = 6.0  # start on this circle, goal opposite (CrowdNav circle crossing)
+    circle_noise: float = 0.5  # uniform jitter of start and goal (m)
+    square_width: float = 14.0  # start in one half of the square, goal in the other
+    human_radius: float = 0.3
+    v_pref: float = 1.0
+    v_pref_jitter: float = 0.2  # each human's preferred speed ~ v_pref * U(1 - j, 1 + j)
+    min_start_gap: float = 0.2  # free space between humans at the start and between goals (m)
+    sim_dt: float = 0.1
+    frame_dt: float = 0.4  # a multiple of sim_dt
+    frame_step: int = 10  # frame ids between samples, as ETH/UCY
+    max_scene_time: float = 40.0
+    goal_tolerance: float = 0.3  # a human within this of its goal leaves the scene
+    gap_frames: int = 5  # empty frames between scenes
+    val_scenes: int = 2  # last scenes of each file go to val/
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self.scenarios = tuple(self.scenarios)
+        unknown = [s for s in self.scenarios if s not in SCENARIOS]
+        if not self.scenarios or unknown:
+            raise ValueError(
+                f"synthetic.scenarios={list(self.scenarios)!r}: each must be one of {list(SCENARIOS)}")
+        ratio = self.frame_dt / self.sim_dt
+        if self.sim_dt <= 0 or abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ValueError(f"synthetic.frame_dt={self.frame_dt} must be a positive multiple of "
+                             f"synthetic.sim_dt={self.sim_dt}")
+        if self.scenes_per_file < 2 or not (1 <= self.val_scenes < self.scenes_per_file):
+            raise ValueError(f"synthetic.val_scenes={self.val_scenes} must be in [1, scenes_per_file="
+                             f"{self.scenes_per_file}) so train/ and val/ both get scenes")
+        if self.humans_per_scene < 1:
+            raise ValueError(f"synthetic.humans_per_scene={self.humans_per_scene} must be >= 1")
+
+    @property
+    def substeps(self) -> int:
+        return int(round(self.frame_dt / self.sim_dt))
+
+
+def orca_step_function(sim_dt: float) -> VelocityFn:
+    """The ORCA velocity update of crowdenv (imported here, lazily: predictor must not depend on crowdenv)."""
+    from crowdenv.orca import OrcaParams, orca_velocities_batched  # noqa: PLC0415 - deliberate lazy import
+
+    params = OrcaParams(time_step=sim_dt)
+
+    def step(positions, velocities, pref, radii, max_speeds, active):
+        return orca_velocities_batched(positions, velocities, pref, radii, max_speeds, params, active=active)
+
+    return step
+
+
+def _sample_scene(rng: np.random.Generator, scenario: str,
+                  cfg: SyntheticConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and goals (N, 2) of one scene, rejection-sampled so no two humans overlap."""
+    n, clearance = cfg.humans_per_scene, 2 * cfg.human_radius + cfg.min_start_gap
+    starts, goals = np.zeros((n, 2)), np.zeros((n, 2))
+    for i in range(n):  # setup only (a handful of humans), not a hot path
+        for _ in range(1000):
+            if scenario == "circle_crossing":
+                angle = rng.uniform(0, 2 * math.pi)
+                base = cfg.circle_radius * np.array([math.cos(angle), math.sin(angle)])
+                start = base + rng.uniform(-cfg.circle_noise, cfg.circle_noise, 2)
+                goal = -base + rng.uniform(-cfg.circle_noise, cfg.circle_noise, 2)
+            else:
+                side = rng.choice([-1.0, 1.0])
+                start = np.array([side * rng.uniform(0, 0.5), rng.uniform(-0.5, 0.5)]) * cfg.square_width
+                goal = np.array([-side * rng.uniform(0, 0.5), rng.uniform(-0.5, 0.5)]) * cfg.square_width
+            if i == 0 or (np.linalg.norm(starts[:i] - start, axis=1).min() > clearance
+                          and np.linalg.norm(goals[:i] - goal, axis=1).min() > clearance):
+                break
+        else:
+            raise RuntimeError(f"cannot place {n} humans in a {scenario} scene; lower humans_per_scene")
+        starts[i], goals[i] = start, goal
+    return starts, goals
+
+
+def simulate_file(rng: np.random.Generator, cfg: SyntheticConfig,
+                  velocity_fn: VelocityFn) -> tuple[np.ndarray, int]:
+    """Rows (frame, ped, x, y) of one recording and the frame-id span of one scene; all its scenes
+    are simulated at once (batched over scenes)."""
+    b_count, n = cfg.scenes_per_file, cfg.humans_per_scene
+    scenes = [_sample_scene(rng, cfg.scenarios[b % len(cfg.scenarios)], cfg) for b in range(b_count)]
+    pos = np.stack([s[0] for s in scenes])
+    goals = np.stack([s[1] for s in scenes])
+    vel = np.zeros_like(pos)
+    radii = np.full((b_count, n), cfg.human_radius)
+    v_pref = cfg.v_pref * rng.uniform(1 - cfg.v_pref_jitter, 1 + cfg.v_pref_jitter, (b_count, n))
+    active = np.ones((b_count, n), dtype=bool)
+    n_samples = int(math.floor(cfg.max_scene_time / cfg.frame_dt)) + 1
+    scene_frames = (n_samples + cfg.gap_frames) * cfg.frame_step
+    ped_ids = np.arange(b_count * n).reshape(b_count, n) + 1
+    frame_of_scene = np.arange(b_count)[:, None] * scene_frames
+    rows = []
+    for k in range(n_samples):  # loop over time only; humans and scenes are vectorised
+        if k:
+            for _ in range(cfg.substeps):
+                to_goal = goals - pos
+                dist = np.linalg.norm(to_goal, axis=-1)
+                speed = np.minimum(v_pref, dist / cfg.sim_dt)
+                pref = to_goal * (speed / np.maximum(dist, 1e-9))[..., None]
+                new_vel = np.asarray(velocity_fn(pos, vel, pref, radii, v_pref, active), dtype=np.float64)
+                vel = np.where(active[..., None], new_vel, 0.0)
+                pos = pos + vel * cfg.sim_dt
+            active &= np.linalg.norm(goals - pos, axis=-1) > cfg.goal_tolerance
+        if not active.any():
+            break
+        b_idx, i_idx = np.nonzero(active)
+        rows.append(np.column_stack([frame_of_scene[b_idx, 0] + k * cfg.frame_step, ped_ids[b_idx, i_idx],
+                                     pos[b_idx, i_idx]]))
+    return np.concatenate(rows), scene_frames
+
+
+def _write(path: Path, rows: np.ndarray) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    order = np.lexsort((rows[:, 1], rows[:, 0]))
+    np.savetxt(path, rows[order], fmt=["%.1f", "%.1f", "%.4f", "%.4f"], delimiter="\t")
+
+
+def make_synthetic_dataset(out_dir: str | Path, config: SyntheticConfig | None = None,
+                           velocity_fn: VelocityFn | None = None, overwrite: bool = False) -> Path:
+    """Write all_data/, train/, val/ (ETH/UCY stems) under ``out_dir`` and return it.
+
+    An existing folder made with the same config is reused unless ``overwrite``; ``velocity_fn``
+    replaces ORCA (tests use plain goal-seeking); the manifest records config and solver.
+    """
+    cfg = config or SyntheticConfig()
+    out = Path(out_dir)
+    solver = "orca" if velocity_fn is None else getattr(velocity_fn, "__name__", "custom")
+    manifest = {"config": asdict(cfg), "solver": solver, "stems": list(RECORDINGS)}
+    manifest["config"]["scenarios"] = list(cfg.scenarios)
+    manifest_path = out / MANIFEST
+    if not overwrite and manifest_path.is_file():
+        try:
+            if json.loads(manifest_path.read_text()) == manifest:
+                return out
+        except (OSError, ValueError):
+            pass
+    step_fn = velocity_fn or orca_step_function(cfg.sim_dt)
+    for index, stem in enumerate(RECORDINGS):
+        rng = np.random.default_rng([cfg.seed, index])
+        rows, scene_frames = simulate_file(rng, cfg, step_fn)
+        cutoff = (cfg.scenes_per_file - cfg.val_scenes) * scene_frames
+        _write(out / "all_data" / f"{stem}.txt", rows)
+        _write(out / "train" / f"{stem}_train.txt", rows[rows[:, 0] < cutoff])
+        _write(out / "val" / f"{stem}_val.txt", rows[rows[:, 0] >= cutoff])
+    manifest_path.write_text(json.dumps(manifest, indent=2))
+    return out

@@ -1,0 +1,336 @@
+"""Training (teacher forcing, bivariate Gaussian NLL, RMSprop) and evaluation of the stage 2 model.
+
+* Loss: mean NLL of the ground-truth displacement into every frame ``loss_from_frame..T-1``.
+  The default 1 covers all 19 steps of a 20-frame window, as Alahi et al. train (the observed
+  part is teacher-forced at test time too, so its steps are honest supervision); 8 would restrict
+  the loss to the 12 predicted frames.
+* Attention weights at training time come from the frozen scorer on ground-truth frames and
+  are computed once per (scorer weights, windows) and cached (``predictor.rollout.window_attention``).
+* Checkpoints (``last.pt`` every epoch, ``best.pt`` by validation ADE) are plain dicts of tensors
+  and builtins, readable with ``torch.load(weights_only=True)``, written atomically. ``metrics.csv``
+  is rewritten from the checkpoint's history on resume, so a crash never duplicates rows.
+* One seed drives torch (initialisation, dropout) and numpy; the epoch's window order is drawn
+  from ``numpy.random.default_rng([seed, epoch])`` so a resumed run shuffles exactly as an
+  uninterrupted one, and the torch RNG state is restored from the checkpoint.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import logging
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+
+from attention_rl.scorer import atomic_torch_save
+from predictor import metrics
+from predictor.model import ModelConfig, SocialLSTM, sequence_nll
+from predictor.rollout import (WindowAttention, make_batch, rollout, sample_rollouts, scorer_fingerprint,
+                               size_sorted_batches, window_attention)
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT_VERSION = 1
+METRIC_FIELDS = ("epoch", "train_loss", "val_loss", "val_ade", "val_fde", "seconds")
+
+
+class TrainingDivergedError(FloatingPointError):
+    """A non-finite loss or gradient; the last good checkpoint is left untouched."""
+
+
+@dataclass
+class TrainConfig:
+    """Alahi et al.'s optimiser settings as defaults; mirrored by conf/ YAML. Dropout is a model
+    setting (``ModelConfig.dropout``)."""
+
+    lr: float = 0.003
+    rmsprop_alpha: float = 0.99  # torch's default smoothing constant
+    epochs: int = 30
+    batch_windows: int = 64  # whole windows per batch
+    grad_clip: float = 10.0  # max global L2 norm of the gradient
+    loss_from_frame: int = 1  # NLL over target frames loss_from_frame..T-1 (1 = all steps, 8 = predicted only)
+    seed: int = 0
+    device: str = "cpu"
+    num_threads: int | None = 2  # torch intra-op threads (None = leave torch's setting)
+    checkpoint_dir: str = "checkpoints"  # relative to run_dir unless absolute
+    attention_cache_dir: str | None = ".cache/attention"  # scorer weights on ground truth (None = no cache)
+    eval_batch_windows: int = 256  # windows per rollout batch at validation / test time
+    eval_max_pairs: int = 400_000  # padded scorer slots per rollout batch (memory bound)
+
+    def __post_init__(self) -> None:
+        if not self.lr > 0:
+            raise ValueError(f"train.lr must be > 0, got {self.lr}")
+        for name in ("epochs", "batch_windows", "eval_batch_windows", "eval_max_pairs"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"train.{name} must be >= 1, got {getattr(self, name)}")
+        if not self.grad_clip > 0:
+            raise ValueError(f"train.grad_clip must be > 0, got {self.grad_clip}")
+        if int(self.loss_from_frame) < 1:
+            raise ValueError(f"train.loss_from_frame must be >= 1, got {self.loss_from_frame}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "TrainConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"TrainConfig: unknown fields {sorted(unknown)}")
+        return cls(**d)
+
+
+# ----------------------------------------------------------------------------------------------
+# helpers
+
+
+def seed_everything(seed: int) -> None:
+    torch.manual_seed(seed)
+    np.random.seed(seed % 2**32)
+
+
+def _rng_state() -> dict[str, Any]:
+    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    return {"torch": torch.get_rng_state(), "numpy": {"kind": kind, "keys": torch.from_numpy(keys.astype(np.int64)),
+                                                      "pos": int(pos), "has_gauss": int(has_gauss),
+                                                      "cached_gaussian": float(gauss)}}
+
+
+def _set_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    n = state["numpy"]
+    np.random.set_state((n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"],
+                         n["cached_gaussian"]))
+
+
+def _emit(logger: Any, record: dict[str, Any]) -> None:
+    text = " ".join(f"{k}={v:.4f}" if isinstance(v, float) else f"{k}={v}" for k, v in record.items())
+    if logger is None:
+        log.info(text)
+    elif hasattr(logger, "info"):
+        logger.info(text)
+    elif callable(logger):
+        logger(record)
+
+
+def _write_metrics(path: Path, history: list[dict[str, Any]]) -> None:
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=METRIC_FIELDS, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(history)
+    os.replace(tmp, path)
+
+
+def _append_metrics(path: Path, record: dict[str, Any]) -> None:
+    new = not path.exists()
+    with open(path, "a", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=METRIC_FIELDS, extrasaction="ignore")
+        if new:
+            w.writeheader()
+        w.writerow(record)
+
+
+def build_model(model_cfg: ModelConfig, device: str = "cpu") -> SocialLSTM:
+    return SocialLSTM(model_cfg).to(device)
+
+
+def load_checkpoint(path: str | os.PathLike, device: str = "cpu") -> tuple[SocialLSTM, dict[str, Any]]:
+    """A model from a checkpoint file (weights_only) and the raw checkpoint dict."""
+    ckpt = torch.load(path, map_location=device, weights_only=True)
+    if ckpt.get("format_version") != CHECKPOINT_VERSION:
+        raise ValueError(f"{path}: checkpoint format_version {ckpt.get('format_version')!r} != {CHECKPOINT_VERSION}")
+    model = build_model(ModelConfig.from_dict(ckpt["model_config"]), device)
+    model.load_state_dict(ckpt["model"])
+    return model, ckpt
+
+
+def _attention_for(model_cfg: ModelConfig, scorer: Any, windows: Any, cache_dir: str | None) -> WindowAttention | None:
+    if not model_cfg.uses_attention:
+        return None
+    if scorer is None:
+        raise ValueError(f"predictor.fusion={model_cfg.fusion!r} needs a scorer")
+    return window_attention(scorer, windows, cache_dir=cache_dir)
+
+
+@torch.no_grad()
+def teacher_forced_loss(model: SocialLSTM, windows: Any, attention: WindowAttention | None, batch_windows: int,
+                        from_frame: int, device: str = "cpu") -> float:
+    """Mean NLL over a whole set (eval mode), weighted by the number of (pedestrian, step) terms."""
+    was = model.training
+    model.eval()
+    total, count = 0.0, 0
+    for ids in size_sorted_batches(windows, batch_windows):
+        b = make_batch(windows, ids, attention)
+        pos = b.positions.to(device)
+        raw = model(pos, b.pairs.to(device), None if b.attention is None else b.attention.to(device))
+        n = pos.shape[0] * (pos.shape[1] - from_frame)
+        total += float(sequence_nll(model, raw, pos, from_frame)) * n
+        count += n
+    model.train(was)
+    return total / max(count, 1)
+
+
+@torch.no_grad()
+def predict(model: SocialLSTM, windows: Any, scorer: Any, batch_windows: int = 256, max_pairs: int = 400_000,
+            n_samples: int = 0, seed: int = 0, device: str = "cpu") -> tuple[np.ndarray, np.ndarray | None]:
+    """Deterministic rollouts (N_traj, pred_len, 2) and, if n_samples, sampled ones
+    (n_samples, N_traj, pred_len, 2), in the WindowSet's trajectory order."""
+    obs_len, pred_len, dt = int(windows.obs_len), int(windows.pred_len), float(windows.dt)
+    N = windows.positions.shape[0]
+    det = np.zeros((N, pred_len, 2), dtype=np.float32)
+    samples = np.zeros((n_samples, N, pred_len, 2), dtype=np.float32) if n_samples else None
+    gen = torch.Generator(device=device).manual_seed(int(seed))
+    tile = max(1, n_samples)
+    for ids in size_sorted_batches(windows, batch_windows, max_pairs):
+        b = make_batch(windows, ids)
+        obs = b.positions[:, :obs_len].to(device)  # the future frames never leave this function
+        pairs = b.pairs.to(device)
+        det[b.rows] = rollout(model, obs, pairs, scorer, obs_len, pred_len, dt).predictions.cpu().numpy()
+        if samples is not None:
+            # the sampled rollout tiles the batch n_samples times: split it to bound memory
+            for sub in np.array_split(np.arange(len(ids)), max(1, math.ceil(len(ids) * tile / batch_windows))):
+                if sub.size == 0:
+                    continue
+                sb = make_batch(windows, ids[sub])
+                s = sample_rollouts(model, sb.positions[:, :obs_len].to(device), sb.pairs.to(device), scorer,
+                                    n_samples, gen, obs_len, pred_len, dt)
+                samples[:, sb.rows] = s.cpu().numpy()
+    return det, samples
+
+
+# ----------------------------------------------------------------------------------------------
+# public API
+
+
+def evaluate(model: SocialLSTM, test_set: Any, scorer: Any = None, n_samples: int = 20, seed: int = 0,
+             batch_windows: int = 256, max_pairs: int = 400_000, device: str = "cpu") -> dict[str, Any]:
+    """ADE/FDE (m) of the deterministic rollout (Gaussian mean), best-of-n_samples sampled ADE/FDE
+    (a second, labelled figure), counts and a per-file breakdown."""
+    truth = np.asarray(test_set.positions[:, test_set.obs_len:], dtype=np.float64)
+    det, samples = predict(model, test_set, scorer, batch_windows, max_pairs, n_samples, seed, device)
+    files = test_set.traj_file_stem
+    out: dict[str, Any] = {"ade": metrics.ade(det, truth), "fde": metrics.fde(det, truth),
+                           "n_windows": int(len(test_set)), "n_trajectories": int(truth.shape[0])}
+    per_file = metrics.per_file_metrics(det, truth, files)
+    if samples is not None:
+        b_ade, b_fde = metrics.best_of_k(samples, truth)
+        out[f"ade_best_of_{n_samples}"] = float(b_ade.mean())
+        out[f"fde_best_of_{n_samples}"] = float(b_fde.mean())
+        best = metrics.aggregate_per_file(b_ade, b_fde, files)
+        for stem, row in per_file.items():
+            row[f"ade_best_of_{n_samples}"] = best[stem]["ade"]
+            row[f"fde_best_of_{n_samples}"] = best[stem]["fde"]
+    out["per_file"] = per_file
+    return out
+
+
+def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_set: Any, scorer: Any,
+          run_dir: str | os.PathLike, resume: bool = False,
+          logger: logging.Logger | Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+    """Train for ``train_cfg.epochs`` epochs (continuing from ``last.pt`` if ``resume``); returns the
+    history, one dict per epoch with the fields of metrics.csv."""
+    if train_cfg.num_threads:
+        torch.set_num_threads(int(train_cfg.num_threads))
+    device = train_cfg.device
+    run_dir = Path(run_dir)
+    ckpt_dir = Path(train_cfg.checkpoint_dir)
+    ckpt_dir = ckpt_dir if ckpt_dir.is_absolute() else run_dir / ckpt_dir
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    last_path, best_path, csv_path = ckpt_dir / "last.pt", ckpt_dir / "best.pt", run_dir / "metrics.csv"
+    T = int(train_set.positions.shape[1])
+    if train_cfg.loss_from_frame > T - 1:
+        raise ValueError(f"train.loss_from_frame={train_cfg.loss_from_frame} must be <= {T - 1}")
+
+    seed_everything(train_cfg.seed)
+    model = build_model(model_cfg, device)
+    opt = torch.optim.RMSprop(model.parameters(), lr=train_cfg.lr, alpha=train_cfg.rmsprop_alpha)
+    history: list[dict[str, Any]] = []
+    start_epoch, best_ade = 0, math.inf
+    fingerprint = scorer_fingerprint(scorer) if (scorer is not None and model_cfg.uses_attention) else None
+
+    if resume and last_path.exists():
+        _, ckpt = load_checkpoint(last_path, device)
+        if ckpt["model_config"] != model_cfg.to_dict():
+            raise ValueError(f"resume: {last_path} was trained with model config {ckpt['model_config']}, "
+                             f"not {model_cfg.to_dict()}")
+        if ckpt.get("scorer_fingerprint") != fingerprint:
+            raise ValueError(f"resume: {last_path} was trained with another scorer")
+        model.load_state_dict(ckpt["model"])
+        opt.load_state_dict(ckpt["optimizer"])
+        _set_rng_state(ckpt["rng"])
+        history = list(ckpt["history"])
+        start_epoch, best_ade = int(ckpt["epoch"]), float(ckpt["best_val_ade"])
+        _write_metrics(csv_path, history)
+        _emit(logger, {"resumed_from_epoch": start_epoch})
+    elif resume:
+        _emit(logger, {"resume": f"no checkpoint at {last_path}, starting fresh"})
+    if start_epoch == 0 and csv_path.exists():
+        csv_path.unlink()
+
+    cache = train_cfg.attention_cache_dir
+    train_att = _attention_for(model_cfg, scorer, train_set, cache)
+    val_att = _attention_for(model_cfg, scorer, val_set, cache)
+
+    def checkpoint(epoch: int) -> dict[str, Any]:
+        return {"format_version": CHECKPOINT_VERSION, "model_config": model_cfg.to_dict(),
+                "train_config": train_cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
+                "epoch": epoch, "history": history, "rng": _rng_state(), "best_val_ade": best_ade,
+                "scorer_fingerprint": fingerprint}
+
+    F = train_cfg.loss_from_frame
+    for epoch in range(start_epoch, train_cfg.epochs):
+        t0 = time.perf_counter()
+        model.train()
+        order = np.random.default_rng([train_cfg.seed, epoch]).permutation(len(train_set))
+        total, count = 0.0, 0
+        for k in range(0, len(order), train_cfg.batch_windows):
+            b = make_batch(train_set, order[k:k + train_cfg.batch_windows], train_att)
+            pos = b.positions.to(device)
+            raw = model(pos, b.pairs.to(device), None if b.attention is None else b.attention.to(device))
+            loss = sequence_nll(model, raw, pos, F)
+            if not torch.isfinite(loss):
+                raise TrainingDivergedError(
+                    f"non-finite training loss {float(loss.detach())} at epoch {epoch + 1}, batch {k // train_cfg.batch_windows}"
+                    f"; last good checkpoint kept at {last_path if last_path.exists() else '(none yet)'}")
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            norm = torch.nn.utils.clip_grad_norm_(model.parameters(), train_cfg.grad_clip)
+            if not torch.isfinite(norm):
+                raise TrainingDivergedError(
+                    f"non-finite gradient norm {float(norm)} at epoch {epoch + 1}, batch "
+                    f"{k // train_cfg.batch_windows}; last good checkpoint kept at "
+                    f"{last_path if last_path.exists() else '(none yet)'}")
+            opt.step()
+            n = pos.shape[0] * (pos.shape[1] - F)
+            total += float(loss.detach()) * n
+            count += n
+        train_loss = total / max(count, 1)
+        val_loss = teacher_forced_loss(model, val_set, val_att, train_cfg.eval_batch_windows, F, device)
+        det, _ = predict(model, val_set, scorer, train_cfg.eval_batch_windows, train_cfg.eval_max_pairs, 0,
+                         device=device)
+        truth = val_set.positions[:, val_set.obs_len:]
+        record = {"epoch": epoch + 1, "train_loss": train_loss, "val_loss": val_loss,
+                  "val_ade": metrics.ade(det, truth), "val_fde": metrics.fde(det, truth),
+                  "seconds": time.perf_counter() - t0}
+        if not all(math.isfinite(record[k]) for k in ("train_loss", "val_loss")):
+            raise TrainingDivergedError(f"non-finite loss at epoch {epoch + 1}: {record}; last good checkpoint "
+                                        f"kept at {last_path if last_path.exists() else '(none yet)'}")
+        history.append(record)
+        improved = record["val_ade"] < best_ade
+        if improved:
+            best_ade = record["val_ade"]
+        ckpt = checkpoint(epoch + 1)
+        atomic_torch_save(ckpt, last_path)
+        if improved:
+            atomic_torch_save(ckpt, best_path)
+        _append_metrics(csv_path, record)
+        _emit(logger, record)
+    return history

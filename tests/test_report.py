@@ -1,0 +1,79 @@
+"""The report pools seeds, splits UNIV into its two files and averages scenes as the literature does."""
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from pipelines.report import ReportError, collect_runs, make_report, summarise
+
+FOLDS = ["eth", "hotel", "univ", "zara1", "zara2"]
+
+
+def write_run(root: Path, fold: str, model: str, fusion: str | None, seed: int, ade: float) -> None:
+    run = root / f"{fold}_{model}_{fusion}_{seed}"
+    run.mkdir(parents=True)
+    per_file = {f"{fold}_file": {"ade": ade, "fde": 2 * ade, "n_trajectories": 10}}
+    if fold == "univ":
+        per_file = {"students001": {"ade": ade - 0.1, "fde": 2 * ade - 0.2, "n_trajectories": 10},
+                    "students003": {"ade": ade + 0.1, "fde": 2 * ade + 0.2, "n_trajectories": 10}}
+    record = {"fold": fold, "model": model, "fusion": fusion, "seed": seed, "ade": ade, "fde": 2 * ade,
+              "ade_best_of_20": ade / 2, "fde_best_of_20": ade, "n_windows": 5, "n_trajectories": 20,
+              "per_file": per_file,
+              "baselines": {"constant_velocity": {"ade": 0.5, "fde": 1.0, "per_file": {}},
+                            "linear": {"ade": 0.6, "fde": 1.2, "per_file": {}}}}
+    (run / "metrics.json").write_text(json.dumps(record))
+
+
+@pytest.fixture()
+def sweep(tmp_path: Path) -> Path:
+    for k, fold in enumerate(FOLDS):
+        for seed in (0, 1, 2):
+            write_run(tmp_path, fold, "social_lstm", "none", seed, 0.60 + 0.1 * k + 0.01 * seed)
+            write_run(tmp_path, fold, "social_lstm", "embed", seed, 0.50 + 0.1 * k + 0.02 * seed)
+    return tmp_path
+
+
+def test_means_and_stds_over_seeds(sweep: Path) -> None:
+    tables = summarise(collect_runs(sweep))
+    folds = tables["folds"]
+    eth = folds[(folds.scene == "ETH") & (folds.model == "Attention-Social-LSTM (embed)")].iloc[0]
+    expected = pd.Series([0.50, 0.52, 0.54])
+    assert eth.ade_mean == pytest.approx(expected.mean())
+    assert eth.ade_std == pytest.approx(expected.std(ddof=1))
+    assert eth.n_seeds == 3
+    avg = folds[(folds.scene == "AVG") & (folds.model == "Social-LSTM")].iloc[0]
+    assert avg.ade_mean == pytest.approx(sum(0.61 + 0.1 * k for k in range(5)) / 5)
+
+
+def test_paper_rows_split_univ_and_baselines_counted_once(sweep: Path) -> None:
+    runs = collect_runs(sweep)
+    # Embedded baselines are deterministic: one row per fold, not one per run.
+    cv = runs[(runs.model == "Constant velocity") & runs.file.isna()]
+    assert len(cv) == len(FOLDS)
+    paper = summarise(runs)["paper_rows"]
+    assert set(paper.scene) == {"ETH", "HOTEL", "ZARA1", "ZARA2", "UNIV1", "UNIV3", "AVG"}
+    univ1 = paper[(paper.scene == "UNIV1") & (paper.model == "Social-LSTM")].iloc[0]
+    assert univ1.ade_mean == pytest.approx(0.81 - 0.1)
+
+
+def test_make_report_writes_tables_and_plots(sweep: Path) -> None:
+    written = make_report(sweep)
+    text = written["markdown"].read_text()
+    assert "Attention-Social-LSTM (embed)" in text and "best-of-20" in text
+    for key in ("folds", "paper_rows", "folds_best_of_20", "plot_folds"):
+        assert written[key].exists() and written[key].stat().st_size > 0
+
+
+def test_bad_inputs_are_named(tmp_path: Path) -> None:
+    with pytest.raises(ReportError, match="no metrics.json"):
+        collect_runs(tmp_path)
+    bad = tmp_path / "run" / "metrics.json"
+    bad.parent.mkdir()
+    bad.write_text("{not json")
+    with pytest.raises(ReportError, match=str(bad)):
+        collect_runs(tmp_path)
+    bad.write_text(json.dumps({"fold": "eth"}))
+    with pytest.raises(ReportError, match="missing keys"):
+        collect_runs(tmp_path)

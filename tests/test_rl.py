@@ -1,0 +1,203 @@
+"""RL with one-step look-ahead: decisions, targets, schedule, checkpoints, determinism; evaluation; DQN."""
+
+import numpy as np
+import pytest
+import torch
+
+from attention_rl.evaluate import EvalConfig, evaluate_value_network, markdown_table
+from attention_rl.imitation import ImitationConfig, run_imitation, step_discount
+from attention_rl.memory import ReplayMemory
+from attention_rl.networks import ValueNetwork
+from attention_rl.obs import observation_features
+from attention_rl.rl import (
+    RLConfig,
+    RLTrainer,
+    epsilon_at,
+    greedy_action,
+    lookahead_q,
+    measure_decision_ms,
+    td_targets,
+)
+from crowdenv.env import CrowdEnv
+
+SMALL = dict(mlp1_dims=(32, 32), mlp2_dims=(32, 16), attention_dims=(32, 1), mlp3_dims=(32, 1))
+
+
+def make_env():
+    return CrowdEnv(human_num=2, max_humans=3, time_limit=5.0)
+
+
+def tiny_config(**kw):
+    base = dict(episodes=2, batches_per_episode=3, batch_size=16, capacity=2000, target_update_episodes=1,
+                log_every_episodes=1, seed=7)
+    base.update(kw)
+    return RLConfig(**base)
+
+
+def make_trainer(seed_net=0, **kw):
+    torch.manual_seed(seed_net)
+    return RLTrainer(make_env(), ValueNetwork(**SMALL), tiny_config(**kw))
+
+
+def test_epsilon_schedule():
+    cfg = RLConfig()
+    assert epsilon_at(cfg, 0) == pytest.approx(0.5)
+    assert epsilon_at(cfg, 2500) == pytest.approx(0.3)
+    assert epsilon_at(cfg, 5000) == pytest.approx(0.1)
+    assert epsilon_at(cfg, 9000) == pytest.approx(0.1)
+
+
+def test_greedy_decision_equals_argmax_over_actions_one_by_one():
+    env = make_env()
+    obs, _ = env.reset(seed=5)
+    for _ in range(3):  # a few steps in, so humans and ego move
+        obs, *_ = env.step(int(env.action_space.n) - 1)
+    torch.manual_seed(1)
+    net = ValueNetwork().eval()
+    q_batched = lookahead_q(env, net, obs, 0.9)
+    disc = step_discount(0.9, env.config.time_step, float(obs["ego"][7]))
+    q_loop = []
+    for a in range(env.action_space.n):
+        nxt, r, term = env.lookahead(np.array([a]))
+        with torch.no_grad():
+            v, _ = net(observation_features({k: torch.as_tensor(x[0]) for k, x in nxt.items()}))
+        q_loop.append(float(r[0]) + (0.0 if term[0] else disc * float(v[0])))
+    assert q_batched.shape == (81,)
+    assert np.allclose(q_batched, q_loop, atol=1e-5)
+    assert greedy_action(env, net, obs, 0.9) == int(np.argmax(q_loop))
+
+
+def test_td_targets_terminal_and_bootstrap():
+    env = make_env()
+    obs, _ = env.reset(seed=0)
+    nxt, *_ = env.step(0)
+    mem = ReplayMemory(10, 3)
+    stacked = {k: np.stack([obs[k], obs[k]]) for k in obs}
+    next_stacked = {k: np.stack([nxt[k], nxt[k]]) for k in nxt}
+    mem.push(stacked, np.array([0.3, -0.25]), next_stacked, np.array([False, True]), 0.95)
+    torch.manual_seed(0)
+    net = ValueNetwork(**SMALL)
+    b = mem.batch(np.arange(2))
+    targets = td_targets(net, b)
+    with torch.no_grad():
+        v_next, _ = net(observation_features({k: torch.as_tensor(nxt[k]) for k in nxt}))
+    assert targets[0].item() == pytest.approx(0.3 + 0.95 * v_next.item(), abs=1e-6)
+    assert targets[1].item() == pytest.approx(-0.25)
+
+
+def test_memory_ring_buffer_keeps_newest():
+    mem = ReplayMemory(5, 2)
+    for start in (0, 3):
+        obs = {"ego": np.full((3, 9), start, np.float32) + np.arange(3)[:, None],
+               "humans": np.zeros((3, 2, 5)), "mask": np.zeros((3, 2))}
+        mem.push(obs, np.arange(start, start + 3), obs, np.zeros(3, bool), 0.9)
+    assert len(mem) == 5 and mem.position == 1
+    assert sorted(mem.data["reward"].tolist()) == [1, 2, 3, 4, 5]
+    clone = ReplayMemory.from_state_dict(mem.state_dict())
+    assert np.array_equal(clone.data["reward"], mem.data["reward"]) and clone.position == 1
+
+
+def test_tiny_rl_run_shapes_and_logging(tmp_path):
+    from attention_rl.rl import make_logger
+
+    torch.manual_seed(0)
+    env = make_env()
+    trainer = RLTrainer(env, ValueNetwork(**SMALL), tiny_config(), logger=make_logger(tmp_path, ("csv",)))
+    hist = trainer.train()
+    assert trainer.episode == 2 and len(hist) == 2
+    assert all(h["event"] in ("success", "collision", "timeout") for h in hist)
+    assert len(trainer.memory) == sum(h["steps"] for h in hist)
+    assert np.isfinite(hist[-1]["loss"])
+    trainer.logger.close()
+    assert (tmp_path / "progress.csv").read_text().count("\n") >= 2
+
+
+def strip_timing(history):
+    return [{k: v for k, v in h.items() if not k.startswith("seconds")} for h in history]
+
+
+def params(net):
+    return torch.cat([p.detach().flatten() for p in net.parameters()])
+
+
+def test_same_seed_same_run():
+    a, b = make_trainer(), make_trainer()
+    ha, hb = a.train(), b.train()
+    assert [h["event"] for h in ha] == [h["event"] for h in hb]
+    assert [h["loss"] for h in ha] == [h["loss"] for h in hb]
+    assert torch.equal(params(a.net), params(b.net))
+
+
+def test_checkpoint_resume_gives_same_state_and_continuation(tmp_path):
+    path = tmp_path / "ckpt" / "rl.pt"
+    a = make_trainer(episodes=3, target_update_episodes=2)
+    a.train(episodes=2)
+    a.checkpoint(path)
+    assert path.exists() and not list(path.parent.glob("*.tmp"))
+    torch.load(path, weights_only=True)  # only safe types inside
+
+    b = make_trainer(seed_net=123, episodes=3, target_update_episodes=2)  # different init, overwritten
+    b.resume(path)
+    assert b.episode == 2
+    assert torch.equal(params(a.net), params(b.net))
+    assert torch.equal(params(a.target_net), params(b.target_net))
+    assert len(a.memory) == len(b.memory)
+    assert np.array_equal(a.memory.data["ego"], b.memory.data["ego"])
+    assert a.rng.bit_generator.state == b.rng.bit_generator.state
+    # both continue identically (RNG, optimizer momentum, memory all restored)
+    a.train()
+    b.train()
+    assert strip_timing(a.history) == strip_timing(b.history)
+    assert torch.equal(params(a.net), params(b.net))
+
+
+def test_imitation_memory_carries_into_rl():
+    env = make_env()
+    torch.manual_seed(0)
+    net = ValueNetwork(**SMALL)
+    res = run_imitation(env, net, ImitationConfig(episodes=2, epochs=1, batch_size=16), capacity=300)
+    trainer = RLTrainer(env, net, tiny_config(capacity=1000), memory=res.memory)
+    assert trainer.memory.capacity == 1000 and len(trainer.memory) == len(res.memory)
+    trainer.train(episodes=1)
+    assert len(trainer.memory) > len(res.memory)
+
+
+def test_decision_time_is_measured():
+    torch.manual_seed(0)
+    out = measure_decision_ms(CrowdEnv(human_num=5), ValueNetwork(), repeats=10)
+    assert out["actions"] == 81 and out["decision_ms"] > 0
+    assert out["decision_ms"] < 100  # the 2 ms budget is checked by bench/, not on a shared test machine
+
+
+def test_evaluation_table(tmp_path):
+    env = make_env()
+    torch.manual_seed(0)
+    df = evaluate_value_network(env, ValueNetwork(**SMALL), EvalConfig(episodes=2), out_dir=tmp_path)
+    assert list(df.index) == ["sarl_greedy", "orca"]
+    for col in ("success_rate", "collision_rate", "mean_time_to_goal", "mean_discounted_reward",
+                "discomfort_frequency"):
+        assert col in df.columns
+    assert (df["episodes"] == 2).all()
+    assert (tmp_path / "summary.csv").exists() and (tmp_path / "episodes.csv").exists()
+    md = (tmp_path / "summary.md").read_text()
+    assert md.startswith("| policy |") and "orca" in md and md == markdown_table(df)
+
+
+def test_sb3_dqn_warm_start_and_tiny_learn():
+    from attention_rl.sb3_dqn import DQNConfig, dqn_policy, dqn_scorer, make_dqn
+
+    env = make_env()
+    torch.manual_seed(0)
+    net = ValueNetwork(**SMALL)
+    cfg = DQNConfig(total_timesteps=40, learning_starts=10, batch_size=8, buffer_size=200, net_arch=(16,),
+                    mlp1_dims=(32, 32), mlp2_dims=(32, 16), attention_dims=(32, 1), target_update_interval=20)
+    model = make_dqn(env, cfg, warm_start=net)
+    for q in (model.q_net, model.q_net_target):
+        for k, v in net.scorer.state_dict().items():
+            assert torch.equal(q.features_extractor.scorer.state_dict()[k], v)
+    assert model.q_net.features_extractor.features_dim == 4 + 2 + 16
+    assert model.gamma == pytest.approx(0.9**0.25)
+    model.learn(total_timesteps=cfg.total_timesteps)
+    obs, _ = env.reset(seed=0)
+    assert 0 <= dqn_policy(model)(env, obs) < 81
+    assert dqn_scorer(model) is model.q_net.features_extractor.scorer

@@ -1,0 +1,78 @@
+"""predictor.synthetic: an ETH/UCY-shaped folder that the folds load unchanged."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from predictor.baselines import constant_velocity
+from predictor.data import FOLDS, RECORDINGS, SPLITS, DataConfig, load_split, read_trajectory_file
+from predictor.metrics import ade
+from predictor.synthetic import SyntheticConfig, make_synthetic_dataset
+
+SMALL = dict(scenes_per_file=3, humans_per_scene=4, val_scenes=1, max_scene_time=20.0)
+
+
+def straight(positions, velocities, pref, radii, max_speeds, active):
+    """Goal seeking without avoidance: keeps the generator testable without the ORCA solver."""
+    return pref
+
+
+def test_synthetic_folder_loads_with_every_fold(tmp_path):
+    root = make_synthetic_dataset(tmp_path / "syn", SyntheticConfig(**SMALL), velocity_fn=straight)
+    for sub, suffix in (("all_data", ""), ("train", "_train"), ("val", "_val")):
+        expected = sorted(f"{s}{suffix}" for s in RECORDINGS)
+        assert sorted(p.stem for p in (root / sub).glob("*.txt")) == expected
+    df = read_trajectory_file(root / "all_data" / "biwi_eth.txt")
+    assert df.attrs["frame_step"] == 10 and (df["frame"] % 10 == 0).all()
+    train_frames = read_trajectory_file(root / "train" / "biwi_eth_train.txt")["frame"]
+    val_frames = read_trajectory_file(root / "val" / "biwi_eth_val.txt")["frame"]
+    assert train_frames.max() < val_frames.min()
+    assert len(train_frames) + len(val_frames) == len(df)
+    for fold in FOLDS:
+        for split in SPLITS:
+            ws = load_split(DataConfig(root=str(root), fold=fold, cache_dir=None), split)
+            assert len(ws) > 0
+    # straight lines at constant speed: constant velocity is exact up to the 4-decimal file format
+    assert ade(constant_velocity(ws.observed()), ws.future()) < 1e-2
+
+
+def test_synthetic_reuses_same_config_and_is_seeded(tmp_path):
+    cfg = SyntheticConfig(**SMALL)
+    root = make_synthetic_dataset(tmp_path / "a", cfg, velocity_fn=straight)
+    target = root / "all_data" / "students001.txt"
+    stamp = target.stat().st_mtime_ns
+    make_synthetic_dataset(tmp_path / "a", cfg, velocity_fn=straight)
+    assert target.stat().st_mtime_ns == stamp
+    other = make_synthetic_dataset(tmp_path / "b", cfg, velocity_fn=straight)
+    assert (other / "all_data" / "students001.txt").read_bytes() == target.read_bytes()
+
+
+@pytest.mark.parametrize("overrides,match", [
+    ({"scenarios": ("corridor",)}, "synthetic.scenarios"),
+    ({"frame_dt": 0.25, "sim_dt": 0.1}, "synthetic.frame_dt"),
+    ({"scenes_per_file": 3, "val_scenes": 3}, "synthetic.val_scenes"),
+])
+def test_synthetic_config_errors(overrides, match):
+    with pytest.raises(ValueError, match=match):
+        SyntheticConfig(**overrides)
+
+
+def test_predictor_does_not_import_crowdenv():
+    code = ("import sys, predictor.data, predictor.metrics, predictor.baselines, predictor.synthetic; "
+            "sys.exit(int('crowdenv' in sys.modules))")
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
+
+
+def test_synthetic_with_orca_keeps_humans_apart(tmp_path):
+    pytest.importorskip("crowdenv.orca")
+    cfg = SyntheticConfig(scenes_per_file=2, humans_per_scene=5, val_scenes=1, max_scene_time=16.0)
+    root = make_synthetic_dataset(tmp_path / "orca", cfg)
+    df = read_trajectory_file(root / "all_data" / "biwi_eth.txt")
+    xy = df[["x", "y"]].to_numpy()
+    frame = df["frame"].to_numpy()
+    same = (frame[:, None] == frame[None]) & ~np.eye(len(df), dtype=bool)
+    gaps = np.linalg.norm(xy[:, None] - xy[None], axis=-1)[same]
+    assert gaps.min() > 2 * cfg.human_radius - 0.05  # ORCA avoids collisions (small sampling slack)
