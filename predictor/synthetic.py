@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
@@ -170,13 +172,31 @@ def make_synthetic_dataset(out_dir: str | Path, config: SyntheticConfig | None =
                 return out
         except (OSError, ValueError):
             pass
+    if out.is_dir() and any(out.iterdir()) and not manifest_path.is_file():
+        raise FileExistsError(f"{out} holds files the synthetic generator did not write (no {MANIFEST}); "
+                              f"refusing to overwrite it: point data.root at an empty or generated folder")
     step_fn = velocity_fn or orca_step_function(cfg.sim_dt)
+    # Written into a private folder, then moved into place in one rename: parallel sweep jobs that
+    # generate the same dataset at once never read a half-written file.
+    staging = out.parent / f".{out.name}.staging-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)
     for index, stem in enumerate(RECORDINGS):
         rng = np.random.default_rng([cfg.seed, index])
         rows, scene_frames = simulate_file(rng, cfg, step_fn)
         cutoff = (cfg.scenes_per_file - cfg.val_scenes) * scene_frames
-        _write(out / "all_data" / f"{stem}.txt", rows)
-        _write(out / "train" / f"{stem}_train.txt", rows[rows[:, 0] < cutoff])
-        _write(out / "val" / f"{stem}_val.txt", rows[rows[:, 0] >= cutoff])
-    manifest_path.write_text(json.dumps(manifest, indent=2))
+        _write(staging / "all_data" / f"{stem}.txt", rows)
+        _write(staging / "train" / f"{stem}_train.txt", rows[rows[:, 0] < cutoff])
+        _write(staging / "val" / f"{stem}_val.txt", rows[rows[:, 0] >= cutoff])
+    (staging / MANIFEST).write_text(json.dumps(manifest, indent=2))
+    if out.exists():
+        if not overwrite and (out / MANIFEST).is_file() and json.loads((out / MANIFEST).read_text()) == manifest:
+            shutil.rmtree(staging, ignore_errors=True)  # another process finished the same dataset first
+            return out
+        shutil.rmtree(out)
+    try:
+        staging.rename(out)
+    except OSError:
+        shutil.rmtree(staging, ignore_errors=True)
+        if not ((out / MANIFEST).is_file() and json.loads((out / MANIFEST).read_text()) == manifest):
+            raise
     return out
