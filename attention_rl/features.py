@@ -211,8 +211,10 @@ def _frame_axes(velocities: Tensor, headings: Tensor | None, speed_eps: float) -
     return torch.stack((u, perp), dim=-1), speed[..., 0]
 
 
-def _local_maps(pos: Tensor, vel: Tensor, frames: Tensor, present: Tensor, spec: FeatureSpec) -> Tensor:
-    """Occupancy map of every pedestrian j (..., P, map_dim) from the others k, in j's frame."""
+def _local_map_sums(pos: Tensor, vel: Tensor, frames: Tensor, present: Tensor, spec: FeatureSpec) -> Tensor:
+    """Per-cell sums (..., P_j, 3, n*n) of [count, vx, vy] of the others k around every j, in j's
+    frame (channel-major). Split from :func:`maps_from_sums` so a caller that adds one more
+    pedestrian to fixed others (the look-ahead ego) can reuse the sums of the others."""
     P = pos.shape[-2]
     n = spec.cell_count
     # rows (p_k - p_j) and v_k for every (j, k), both rotated into j's frame by one matmul
@@ -228,13 +230,23 @@ def _local_maps(pos: Tensor, vel: Tensor, frames: Tensor, present: Tensor, spec:
     src = torch.cat((validf, both[..., 1, :] * validf), dim=-1)  # (..., P_j, P_k, 3): count, vx, vy
     sums = torch.zeros((*cell.shape[:-1], n * n + 1, 3), dtype=pos.dtype, device=pos.device)
     sums.scatter_add_(-2, cell[..., None].expand(src.shape), src)
-    sums = sums[..., : n * n, :].transpose(-1, -2)  # (..., P_j, 3, n*n): channel-major
+    return sums[..., : n * n, :].transpose(-1, -2)  # (..., P_j, 3, n*n): channel-major
+
+
+def maps_from_sums(sums: Tensor, spec: FeatureSpec) -> Tensor:
+    """[count, vx sum, vy sum] cells (..., 3, n*n) -> the flat map (..., map_dim) of ``spec.channels``
+    (occupancy = count, mean velocity = sum / count, 0 in empty cells)."""
     count = sums[..., 0:1, :]
     table = torch.cat((count, sums[..., 1:, :] / count.clamp_min(1.0)), dim=-2)
     wanted = [KNOWN_CHANNELS.index(c) for c in spec.channels]
     if wanted != [0, 1, 2]:
         table = table[..., wanted, :]
     return table.flatten(-2)
+
+
+def _local_maps(pos: Tensor, vel: Tensor, frames: Tensor, present: Tensor, spec: FeatureSpec) -> Tensor:
+    """Occupancy map of every pedestrian j (..., P, map_dim) from the others k, in j's frame."""
+    return maps_from_sums(_local_map_sums(pos, vel, frames, present, spec), spec)
 
 
 # ----------------------------------------------------------------------------------------------

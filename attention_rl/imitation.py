@@ -150,18 +150,20 @@ def imitation_epoch(net: ValueNetwork, memory: ReplayMemory, optimizer: torch.op
     have = np.flatnonzero(~np.isnan(memory.data["value"][: len(memory)]))
     if have.size == 0:
         raise ValueError("no demonstration transitions (with Monte-Carlo values) in memory")
-    order = rng.permutation(have)
+    memory.set_spec(spec)  # minibatches gather the features stored at push time
+    order = torch.from_numpy(rng.permutation(have))
+    values = torch.from_numpy(memory.data["value"])
     net.train()
-    total, n = 0.0, 0
-    for a in range(0, order.size, batch_size):
-        b = memory.batch(order[a:a + batch_size])
-        loss = value_loss(net, b["obs"], b["value"], spec)
+    total = torch.zeros((), dtype=torch.float64)
+    for a in range(0, order.numel(), batch_size):
+        idx = order[a:a + batch_size]
+        pred, _ = net(memory.features_batch(idx))
+        loss = nn.functional.mse_loss(pred.squeeze(-1), values.index_select(0, idx))
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-        total += loss.item() * b["value"].shape[0]
-        n += b["value"].shape[0]
-    return total / n
+        total += loss.detach().double() * idx.numel()
+    return float(total) / order.numel()
 
 
 @dataclass
@@ -179,7 +181,7 @@ def run_imitation(env: Any, net: ValueNetwork, config: ImitationConfig, memory: 
     ``config.epochs`` epochs (MSE). The memory is returned so RL can keep the demonstrations."""
     spec = net.spec
     if memory is None:
-        memory = ReplayMemory(capacity, env.observation_space["humans"].shape[0])
+        memory = ReplayMemory(capacity, env.observation_space["humans"].shape[0], spec=spec)
     t0 = time.perf_counter()
     stats = collect_demonstrations(env, config.episodes, memory, config.gamma, config.seed)
     t1 = time.perf_counter()

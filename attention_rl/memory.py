@@ -1,8 +1,14 @@
-"""Replay memory of transitions (s, r, s', done) stored as raw observations.
+"""Replay memory of transitions (s, r, s', done): raw observations plus the features of s.
 
-Raw observations (9 + 6 * max_humans numbers) are ~10x smaller than their Features (the 4x4x3
-maps of every neighbour), so 100,000 transitions fit in ~60 MB and a checkpoint stays small;
-features are recomputed per minibatch (well under a millisecond for 100 states).
+Raw observations (9 + 6 * max_humans numbers) are the source of truth and all a checkpoint holds
+(100,000 transitions ~60 MB). The ego-target features of each state s (which depend on the
+observation only) are computed once, when the state is pushed, into preallocated tensors, so a
+training minibatch is index gathering + the network, not a feature computation (100 states cost
+~1.2 ms to featurise, ~0.05 ms to gather). Stored per state: self (2), goal (4), and for the
+max_humans human columns pair (7), map (48 by default) and mask: ~57 * max_humans floats, ~230 MB
+for 100,000 states with max_humans 10. Next states s' are kept raw only: their features are
+needed only when the TD targets are refreshed (once per target-network update, see rl.py).
+A checkpoint stores the raw observations; loading recomputes the features.
 Demonstrations and RL experience share the memory, as in CrowdNav; demonstrations also carry
 their Monte-Carlo value (the imitation target), RL transitions carry NaN there.
 """
@@ -15,6 +21,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from attention_rl.features import GOAL_DIM, PAIR_DIM, SELF_DIM, Features, FeatureSpec
+from attention_rl.obs import observation_features
+
 OBS_KEYS = ("ego", "humans", "mask")
 
 
@@ -26,7 +35,10 @@ def stack_obs(observations: list[Mapping[str, np.ndarray]]) -> dict[str, np.ndar
 class ReplayMemory:
     """Fixed-capacity ring buffer; vectorised pushes of whole episodes."""
 
-    def __init__(self, capacity: int, max_humans: int, ego_dim: int = 9, human_dim: int = 5) -> None:
+    FEATURE_CHUNK = 4096  # states featurised per call when (re)computing many at once
+
+    def __init__(self, capacity: int, max_humans: int, ego_dim: int = 9, human_dim: int = 5,
+                 spec: FeatureSpec | None = None) -> None:
         if capacity < 1:
             raise ValueError(f"ReplayMemory capacity must be >= 1, got {capacity}")
         self.capacity = int(capacity)
@@ -46,6 +58,42 @@ class ReplayMemory:
         }
         self.position = 0  # next slot to write
         self.size = 0
+        # write id of each slot (0 = never written): a cache keyed on (slot, stamp) of something
+        # derived from a transition (the TD targets in rl.py) knows when the slot was rewritten
+        self.stamp = np.zeros(c, np.int64)
+        self._writes = 0
+        self.spec = spec if spec is not None else FeatureSpec()
+        self.features = self._empty_features()
+
+    def _empty_features(self) -> dict[str, Tensor]:
+        c, h = self.capacity, self.max_humans
+        return {"self_feats": torch.zeros((c, SELF_DIM)), "goal_feats": torch.zeros((c, GOAL_DIM)),
+                "pair_feats": torch.zeros((c, h, PAIR_DIM)), "maps": torch.zeros((c, h, self.spec.map_dim)),
+                "pair_mask": torch.zeros((c, h), dtype=torch.bool)}
+
+    def _state_features(self, obs: Mapping[str, np.ndarray]) -> dict[str, Tensor]:
+        """Ego-target features of n raw states, the ego's own column (always masked) dropped."""
+        t_obs = {k: torch.as_tensor(np.asarray(obs[k])) for k in OBS_KEYS}
+        with torch.inference_mode():
+            f = observation_features(t_obs, self.spec)  # (n, 1, 1 + H, ...)
+        return {"self_feats": f.self_feats[:, 0], "goal_feats": f.goal_feats[:, 0],
+                "pair_feats": f.pair_feats[:, 0, 1:], "maps": f.maps[:, 0, 1:], "pair_mask": f.pair_mask[:, 0, 1:]}
+
+    def _write_features(self, idx: np.ndarray, obs: Mapping[str, np.ndarray]) -> None:
+        for a in range(0, len(idx), self.FEATURE_CHUNK):
+            sl = slice(a, a + self.FEATURE_CHUNK)
+            part = self._state_features({k: np.asarray(obs[k])[sl] for k in OBS_KEYS})
+            rows = torch.from_numpy(np.asarray(idx[sl], np.int64))
+            for k, v in part.items():
+                self.features[k][rows] = v
+
+    def set_spec(self, spec: FeatureSpec) -> None:
+        """Use another feature spec (the network's): recompute the stored features if it differs."""
+        if spec == self.spec:
+            return
+        self.spec = spec
+        self.features = self._empty_features()
+        self._write_features(np.arange(self.size), {k: self.data[k][: self.size] for k in OBS_KEYS})
 
     def __len__(self) -> int:
         return self.size
@@ -76,6 +124,9 @@ class ReplayMemory:
         self.data["done"][idx] = np.asarray(dones, bool).reshape(-1)
         self.data["discount"][idx] = np.broadcast_to(np.asarray(discounts, np.float32), (n,))
         self.data["value"][idx] = np.nan if values is None else np.asarray(values, np.float32).reshape(-1)
+        self._write_features(idx, obs)
+        self.stamp[idx] = self._writes + 1 + np.arange(n)
+        self._writes += n
         self.position = int((self.position + n) % self.capacity)
         self.size = int(min(self.capacity, self.size + n))
 
@@ -106,6 +157,32 @@ class ReplayMemory:
             "reward": d["reward"], "discount": d["discount"], "done": d["done"], "value": d["value"],
         }
 
+    def features_batch(self, indices: np.ndarray | Tensor) -> Features:
+        """Stored features of states ``indices`` as a (B, 1, P) batch: the same numbers as
+        ``observation_features(obs, spec, drop_absent=True).compact()`` of those observations
+        (P = the human columns present in some state of the batch), by index gathering only."""
+        idx = torch.as_tensor(np.asarray(indices, np.int64)) if not isinstance(indices, Tensor) else indices
+        mask = self.features["pair_mask"].index_select(0, idx)
+        keep = mask.any(dim=0)
+        k = int(keep.sum())
+        if bool(keep[:k].all()):  # the usual case: present humans fill the first columns
+            cols = lambda t: t[:, :k]  # noqa: E731
+        else:
+            where = keep.nonzero().squeeze(-1)
+            cols = lambda t: t.index_select(1, where)  # noqa: E731
+        f = self.features
+        return Features(f["self_feats"].index_select(0, idx)[:, None],
+                        cols(f["pair_feats"]).index_select(0, idx)[:, None],
+                        cols(f["maps"]).index_select(0, idx)[:, None],
+                        cols(mask)[:, None],
+                        f["goal_feats"].index_select(0, idx)[:, None])
+
+    def next_features(self, indices: np.ndarray) -> Features:
+        """Features of the next states s' of ``indices`` (computed from the raw observations)."""
+        t_obs = {k: torch.from_numpy(self.data["next_" + k][indices]) for k in OBS_KEYS}
+        with torch.inference_mode():
+            return observation_features(t_obs, self.spec, drop_absent=True).compact()
+
     def state_dict(self) -> dict:
         """Tensors and ints only (checkpoints load with weights_only=True); only the filled part."""
         n = self.size
@@ -120,11 +197,15 @@ class ReplayMemory:
         for k, v in state["data"].items():
             self.data[k][:n] = v.numpy()
         self.size, self.position = n, int(state["position"])
+        self._write_features(np.arange(n), {k: self.data[k][:n] for k in OBS_KEYS})
+        self.stamp[:] = 0
+        self.stamp[:n] = self._writes + 1 + np.arange(n)
+        self._writes += n
 
     @classmethod
-    def from_state_dict(cls, state: Mapping) -> "ReplayMemory":
+    def from_state_dict(cls, state: Mapping, spec: FeatureSpec | None = None) -> "ReplayMemory":
         data = state["data"]
         mem = cls(int(state["capacity"]), int(state["max_humans"]), data["ego"].shape[-1],
-                  data["humans"].shape[-1])
+                  data["humans"].shape[-1], spec)
         mem.load_state_dict(state)
         return mem

@@ -78,31 +78,49 @@ class AttentionScorer(nn.Module):
     def _attention_logits(self, e: Tensor, global_state: Tensor) -> Tensor:
         """attention([e_ij, g_i]) with the first layer split as W_e e_ij + (W_g g_i + b): the same
         function and parameters as on the concatenation, but the global half is computed once per
-        target instead of once per pair (a decision over 81 look-ahead states is ~10% cheaper)."""
+        target instead of once per pair. ``e`` (N, P, d1), ``global_state`` (N, d1) -> (N, P)."""
         first = self.attention[0]
-        d1 = e.shape[-1]
-        hidden = e @ first.weight[:, :d1].T + (global_state @ first.weight[:, d1:].T + first.bias)
+        N, P, d1 = e.shape
+        pair_part = nn.functional.linear(e.reshape(N * P, d1), first.weight[:, :d1])
+        global_part = nn.functional.linear(global_state, first.weight[:, d1:], first.bias)
+        hidden = (pair_part.view(N, P, -1) + global_part[:, None, :]).view(N * P, -1)
         for layer in list(self.attention)[1:]:
             hidden = layer(hidden)
-        return hidden.squeeze(-1)
+        return hidden.view(N, P)
+
+    def flat_forward(self, features: Features) -> tuple[Tensor, Tensor, Tensor]:
+        """Like :meth:`forward` with the leading dims (..., Q) folded into one N: weights (N, P),
+        logits (N, P), h (N, P, d2). Every Linear runs as one 2-D matmul over all N * P pairs and
+        the masked sums over neighbours are batched matmuls: fewer, bigger ops (training batches
+        and 81-action decisions are small, so per-op overhead matters)."""
+        mask = features.pair_mask
+        pair = features.pair_feats
+        P = mask.shape[-1]
+        N = mask[..., 0].numel() if P else int(torch.tensor(mask.shape[:-1]).prod())
+        x = torch.cat((features.self_feats[..., :, None, :].expand(*pair.shape[:-1], SELF_DIM), pair,
+                       features.maps), dim=-1)
+        if x.shape[-1] != self.input_dim:
+            raise ValueError(f"scorer input width {x.shape[-1]} != {self.input_dim} expected by the spec")
+        m = mask.reshape(N, P)
+        if P == 0:  # nobody around: no weights, no logits, no h
+            z = x.new_zeros((N, 0))
+            return z, z, x.new_zeros((N, 0, self.output_dim))
+        e = self.mlp1(x.reshape(N * P, self.input_dim))  # (N*P, d1)
+        h = self.mlp2(e).view(N, P, -1)
+        e = e.view(N, P, -1)
+        mf = m.to(e.dtype)
+        count = mf.sum(dim=-1, keepdim=True).clamp_min(1.0)
+        global_state = torch.bmm(mf[:, None, :], e)[:, 0] / count  # (N, d1): mean of present e_ij
+        logits = self._attention_logits(e, global_state)
+        weights = masked_softmax(logits, m)
+        return weights, logits * mf, h
 
     def forward(self, features: Features) -> tuple[Tensor, Tensor, Tensor]:
         """-> weights (..., Q, P) (rows sum to 1 over present neighbours, 0 elsewhere),
         logits (..., Q, P) (0 outside the mask), h (..., Q, P, mlp2_dims[-1])."""
-        mask = features.pair_mask
-        pair = features.pair_feats
-        selfs = features.self_feats[..., :, None, :].expand(*pair.shape[:-1], SELF_DIM)
-        x = torch.cat((selfs, pair, features.maps), dim=-1)
-        if x.shape[-1] != self.input_dim:
-            raise ValueError(f"scorer input width {x.shape[-1]} != {self.input_dim} expected by the spec")
-        e = self.mlp1(x)  # (..., Q, P, d1)
-        h = self.mlp2(e)
-        maskf = mask.to(e.dtype)[..., None]
-        count = maskf.sum(dim=-2, keepdim=True).clamp_min(1.0)
-        global_state = (e * maskf).sum(dim=-2, keepdim=True) / count  # (..., Q, 1, d1)
-        logits = self._attention_logits(e, global_state)
-        weights = masked_softmax(logits, mask)
-        return weights, logits * mask.to(logits.dtype), h
+        lead = features.pair_mask.shape
+        weights, logits, h = self.flat_forward(features)
+        return weights.view(lead), logits.view(lead), h.view(*lead, self.output_dim)
 
 
 class ValueNetwork(nn.Module):
@@ -129,12 +147,16 @@ class ValueNetwork(nn.Module):
         return {**self.scorer.sizes(), "mlp3_dims": list(self.mlp3_dims)}
 
     def joint_state(self, features: Features) -> tuple[Tensor, Tensor]:
-        """[goal_feats, self_feats, sum_j w h] (..., Q, joint_dim) and the weights."""
+        """[goal_feats, self_feats, sum_j w h] (..., Q, joint_dim) and the weights (..., Q, P)."""
         if features.goal_feats is None:
             raise ValueError("ValueNetwork needs goal features (pass goals and v_pref to frame_features)")
-        weights, _, h = self.scorer(features)
-        pooled = (weights[..., None] * h).sum(dim=-2)
-        return torch.cat((features.goal_feats, features.self_feats, pooled), dim=-1), weights
+        lead = features.pair_mask.shape
+        weights, _, h = self.scorer.flat_forward(features)
+        N = weights.shape[0]
+        pooled = (weights[..., None] * h).sum(dim=1)  # (N, d2); faster than bmm for d2 = 50
+        joint = torch.cat((features.goal_feats.reshape(N, GOAL_DIM), features.self_feats.reshape(N, SELF_DIM),
+                           pooled), dim=-1)
+        return joint.view(*lead[:-1], self.joint_dim), weights.view(lead)
 
     def forward(self, features: Features) -> tuple[Tensor, Tensor]:
         """-> values (..., Q), weights (..., Q, P)."""

@@ -12,7 +12,14 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from attention_rl.features import Features, FeatureSpec, frame_features
+from attention_rl.features import (
+    Features,
+    FeatureSpec,
+    _frame_axes,
+    _local_map_sums,
+    frame_features,
+    maps_from_sums,
+)
 
 EGO_DIM = 9  # [px, py, vx, vy, radius, gx, gy, v_pref, theta]
 HUMAN_DIM = 5  # [px, py, vx, vy, radius]
@@ -62,3 +69,57 @@ def observation_features(obs: Mapping[str, Tensor | np.ndarray], spec: FeatureSp
     return frame_features(people[..., 0:2], people[..., 2:4], people[..., 4], present, headings=headings,
                           goals=goals, v_pref=v_pref, spec=spec,
                           targets=torch.zeros(1, dtype=torch.long, device=people.device))
+
+
+def shared_humans_features(ego: Tensor | np.ndarray, humans: Tensor | np.ndarray, mask: Tensor | np.ndarray,
+                           spec: FeatureSpec = FeatureSpec()) -> Features:
+    """Ego-target features of A candidate egos ``ego`` (A, 9) among the same humans (H, 5), mask (H,):
+    the A look-ahead states of one decision.
+
+    Equals ``observation_features(obs, spec, drop_absent=True).compact()`` of the A observations
+    (same definitions, so the same numbers up to float rounding), P = the humans present, but the
+    humans' part is computed once: their frames, and each one's local map of the *other humans*
+    (cell sums); only the ego's own entry in each map and the ego-relative features are per action.
+    """
+    e = _tensor(ego, None).to(torch.float32)
+    hum = _tensor(humans, None).to(torch.float32)
+    m = _tensor(mask, None)
+    if e.ndim != 2 or e.shape[-1] != EGO_DIM or hum.ndim != 2 or hum.shape[-1] != HUMAN_DIM:
+        raise ValueError(f"ego (A, {EGO_DIM}) and humans (H, {HUMAN_DIM}) expected, got {tuple(e.shape)} "
+                         f"and {tuple(hum.shape)}")
+    present = (m > 0.5 if m.is_floating_point() else m.to(torch.bool)).reshape(-1)
+    if present.shape[0] != hum.shape[0]:
+        raise ValueError(f"mask of {present.shape[0]} humans != humans {tuple(hum.shape)}")
+    hum = hum[present]  # (n, 5) present humans, original order
+    A, n, nc = e.shape[0], hum.shape[0], spec.cell_count
+    p_e, v_e, r_e, theta = e[:, 0:2], e[:, 2:4], e[:, 4], e[:, 8]
+    p_h, v_h, r_h = hum[:, 0:2], hum[:, 2:4], hum[:, 4]
+    frames_e, speed_e = _frame_axes(v_e, theta, spec.speed_eps)  # (A, 2, 2), (A,)
+    frames_h, _ = _frame_axes(v_h, torch.zeros_like(r_h), spec.speed_eps)  # (n, 2, 2)
+
+    # pair features of every human in each candidate ego's frame
+    d = p_h[None, :, :] - p_e[:, None, :]  # (A, n, 2)
+    local = (torch.stack(torch.broadcast_tensors(d, v_h[None]), dim=-2) @ frames_e[:, None]).flatten(-2)
+    r_j = r_h[None, :].expand(A, n)
+    r_sum = r_e[:, None] + r_j
+    dist = torch.linalg.vector_norm(d, dim=-1)
+    pair = torch.cat((local, r_j[..., None], (dist - r_sum)[..., None], r_sum[..., None]), dim=-1)
+
+    # local maps: the other humans' cell sums once, plus the candidate ego's one entry per map
+    base = _local_map_sums(p_h, v_h, frames_h, torch.ones(n, dtype=torch.bool), spec)  # (n, 3, nc*nc)
+    both = torch.stack(torch.broadcast_tensors(p_e[:, None, :] - p_h[None], v_e[:, None, :].expand(A, n, 2)),
+                       dim=-2) @ frames_h[None]  # (A, n, 2 [pos, vel], 2)
+    idx = torch.floor(both[..., 0, :] / spec.cell_size + nc / 2)
+    inside = ((idx >= 0) & (idx < nc)).all(dim=-1)
+    cell = idx[..., 1] * nc + idx[..., 0]
+    onehot = ((cell[..., None] == torch.arange(nc * nc, dtype=cell.dtype)) & inside[..., None]).to(e.dtype)
+    entry = torch.cat((torch.ones_like(both[..., 1, :1]), both[..., 1, :]), dim=-1)  # (A, n, 3)
+    maps = maps_from_sums(base[None] + entry[..., :, None] * onehot[..., None, :], spec)  # (A, n, map_dim)
+
+    dg = e[:, 5:7] - p_e
+    goal = torch.cat((torch.linalg.vector_norm(dg, dim=-1, keepdim=True), (dg[:, None, :] @ frames_e)[:, 0],
+                      e[:, 7:8]), dim=-1)
+    goal = torch.nan_to_num(goal)
+    self_feats = torch.stack((speed_e, r_e), dim=-1)
+    return Features(self_feats[:, None], pair[:, None], maps[:, None],
+                    torch.ones((A, 1, n), dtype=torch.bool), goal[:, None])

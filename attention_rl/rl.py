@@ -35,8 +35,20 @@ from attention_rl.imitation import (
 )
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
-from attention_rl.obs import observation_features
-from attention_rl.scorer import atomic_torch_save, plain
+from attention_rl.features import Features, FeatureSpec
+from attention_rl.obs import observation_features, shared_humans_features
+from attention_rl.scorer import atomic_torch_save, checked_torch_load, plain
+
+
+RL_CHECKPOINT_VERSION = 1  # the pipeline's rl.pt carries the same field and value
+
+
+class RLCheckpointError(ValueError):
+    """An RL checkpoint that cannot be resumed; the message names the file and the field."""
+
+
+class RLDivergedError(FloatingPointError):
+    """A non-finite TD loss: training stops before the network takes the step."""
 
 
 @dataclass
@@ -91,19 +103,35 @@ def td_targets(target_net: ValueNetwork, batch: dict[str, Any]) -> torch.Tensor:
         return batch["reward"] + batch["discount"] * v_next[..., 0] * (~batch["done"]).to(torch.float32)
 
 
-@torch.inference_mode()
+def lookahead_features(next_obs: dict[str, np.ndarray], spec: FeatureSpec) -> Features:
+    """Features of the A look-ahead states of one decision. They share the humans (the env moves
+    them once for all actions), so the humans' part is computed once (:func:`shared_humans_features`);
+    the general path (``observation_features``) is the fallback if they do not."""
+    humans, mask = np.asarray(next_obs["humans"]), np.asarray(next_obs["mask"])
+    if humans.shape[0] and (humans == humans[:1]).all() and (mask == mask[:1]).all():
+        return shared_humans_features(next_obs["ego"], humans[0], mask[0], spec)
+    t_obs = {k: torch.as_tensor(np.asarray(v)) for k, v in next_obs.items()}
+    return observation_features(t_obs, spec, drop_absent=True).compact()
+
+
+def decision_values(net: ValueNetwork, next_obs: dict[str, np.ndarray], rewards: np.ndarray,
+                    terminated: np.ndarray, discount: float, mask_terminal: bool = True) -> np.ndarray:
+    """(A,) r + discount * V(s') of look-ahead states, one forward pass (V(s') := 0 where terminal)."""
+    with torch.inference_mode():
+        values, _ = net(lookahead_features(next_obs, net.spec))
+    v = values[..., 0].numpy().astype(np.float64)
+    if mask_terminal:
+        v = np.where(np.asarray(terminated, bool), 0.0, v)
+    return np.asarray(rewards, np.float64) + discount * v
+
+
 def lookahead_q(env: Any, net: ValueNetwork, obs: dict[str, np.ndarray], gamma: float,
                 mask_terminal: bool = True) -> np.ndarray:
     """(A,) one-step look-ahead values r + discount * V(s') of every action, one forward pass."""
     base = getattr(env, "unwrapped", env)
     next_obs, rewards, terminated = base.lookahead()
     disc = step_discount(gamma, env_time_step(env), float(obs["ego"][7]))
-    t_obs = {k: torch.as_tensor(np.asarray(v)) for k, v in next_obs.items()}
-    values, _ = net(observation_features(t_obs, net.spec, drop_absent=True).compact())
-    v = values[..., 0].numpy().astype(np.float64)
-    if mask_terminal:
-        v = np.where(np.asarray(terminated, bool), 0.0, v)
-    return np.asarray(rewards, np.float64) + disc * v
+    return decision_values(net, next_obs, rewards, terminated, disc, mask_terminal)
 
 
 def greedy_action(env: Any, net: ValueNetwork, obs: dict[str, np.ndarray], gamma: float,
@@ -130,9 +158,9 @@ class RLTrainer:
         self.optimizer = make_optimizer(net.parameters(), config.optimizer, config.lr, config.momentum)
         max_humans = env.observation_space["humans"].shape[0]
         if memory is None:
-            memory = ReplayMemory(config.capacity, max_humans)
+            memory = ReplayMemory(config.capacity, max_humans, spec=net.spec)
         elif memory.capacity != config.capacity:  # demonstrations carried over into an RL-sized memory
-            bigger = ReplayMemory(config.capacity, max_humans)
+            bigger = ReplayMemory(config.capacity, max_humans, spec=net.spec)
             n = len(memory)
             order = (memory.position - n + np.arange(n)) % memory.capacity  # oldest first
             b = {k: v[order] for k, v in memory.data.items()}
@@ -140,7 +168,13 @@ class RLTrainer:
             bigger.push({k: b[k] for k in keys}, b["reward"], {k: b["next_" + k] for k in keys}, b["done"],
                         b["discount"], b["value"])
             memory = bigger
+        memory.set_spec(net.spec)  # stored features must be the network's (no-op when they are)
         self.memory = memory
+        # TD targets r + discount * V_target(s') per memory slot: the target network changes only in
+        # update_target(), so each is computed once per target update instead of once per minibatch
+        # it lands in (~5 times at paper scale). Valid while _td_stamp matches memory.stamp.
+        self._td_target = torch.zeros(memory.capacity)
+        self._td_stamp = np.zeros(memory.capacity, np.int64)
         self.logger = logger if logger is not None else make_logger(None)
         self.rng = np.random.default_rng(np.random.SeedSequence([config.seed, 22]))
         self.episode = 0
@@ -176,28 +210,56 @@ class RLTrainer:
 
     # -- learning ---------------------------------------------------------------------------
 
+    TD_CHUNK = 1024  # next states per target-network forward when refreshing the TD targets
+
+    def refresh_td_targets(self) -> int:
+        """Compute the TD targets of every slot whose cached one is stale (new transition, or the
+        target network changed); returns how many were computed."""
+        mem = self.memory
+        n = len(mem)
+        stale = np.flatnonzero(self._td_stamp[:n] != mem.stamp[:n])
+        for a in range(0, stale.size, self.TD_CHUNK):
+            chunk = stale[a:a + self.TD_CHUNK]
+            with torch.inference_mode():
+                v_next, _ = self.target_net(mem.next_features(chunk))
+            rows = torch.from_numpy(chunk)
+            reward = torch.from_numpy(mem.data["reward"][chunk])
+            discount = torch.from_numpy(mem.data["discount"][chunk])
+            live = torch.from_numpy(~mem.data["done"][chunk]).to(torch.float32)
+            self._td_target[rows] = reward + discount * v_next[..., 0] * live
+            self._td_stamp[chunk] = mem.stamp[chunk]
+        return int(stale.size)
+
     def optimize(self, batches: int | None = None) -> float:
-        """``batches`` minibatches of TD regression; mean loss (nan if memory is empty)."""
+        """``batches`` minibatches of TD regression; mean loss (nan if memory is empty).
+
+        Minibatches gather stored state features and cached TD targets (see refresh_td_targets);
+        the result is what td_targets() + observation_features() per minibatch would give."""
         cfg = self.config
         n_batches = cfg.batches_per_episode if batches is None else batches
         if len(self.memory) == 0 or n_batches == 0:
             return float("nan")
+        self.refresh_td_targets()
         self.net.train()
-        total = 0.0
+        total = torch.zeros((), dtype=torch.float64)
         for _ in range(n_batches):
-            b = self.memory.batch(self.memory.sample_indices(cfg.batch_size, self.rng))
-            target = td_targets(self.target_net, b)
-            values, _ = self.net(observation_features(b["obs"], self.net.spec, drop_absent=True).compact())
+            idx = torch.from_numpy(self.memory.sample_indices(cfg.batch_size, self.rng))
+            target = self._td_target.index_select(0, idx)
+            values, _ = self.net(self.memory.features_batch(idx))
             loss = nn.functional.mse_loss(values[..., 0], target)
+            if not torch.isfinite(loss):
+                raise RLDivergedError(f"non-finite TD loss {float(loss)} at RL episode {self.episode + 1}; the "
+                                      f"network was not updated with it (last checkpoint kept)")
             self.optimizer.zero_grad()
             loss.backward()
             self.optimizer.step()
-            total += loss.item()
+            total += loss.detach()
         self.net.eval()
-        return total / n_batches
+        return float(total) / n_batches
 
     def update_target(self) -> None:
         self.target_net.load_state_dict(self.net.state_dict())
+        self._td_stamp[:] = 0  # every cached TD target is stale now
 
     def train_episode(self) -> dict[str, Any]:
         """One RL episode: act, store, optimise, maybe refresh the target network, log."""
@@ -251,6 +313,8 @@ class RLTrainer:
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue exactly: tensors, dicts, lists, numbers, strings only."""
         return {
+            "format_version": RL_CHECKPOINT_VERSION,
+            "feature_spec": self.net.spec.to_dict(),
             "config": plain(dataclasses.asdict(self.config)),
             "net_sizes": plain(self.net.sizes()),
             "net": self.net.state_dict(),
@@ -279,11 +343,27 @@ class RLTrainer:
         random.setstate(_py_tuple(state["rng"]["python"]))
         torch.set_rng_state(state["rng"]["torch"])
         self.memory.load_state_dict(state["memory"])
+        self._td_stamp[:] = 0
         self.history = list(state["history"])
 
     def resume(self, path: str | os.PathLike) -> None:
-        """Load a checkpoint written by :meth:`checkpoint` (weights_only: no code runs)."""
-        state = torch.load(Path(path), map_location="cpu", weights_only=True)
+        """Load a checkpoint written by :meth:`checkpoint` (weights_only: no code runs); a file of
+        another format, feature contract or network refuses to load, naming the field."""
+        state = checked_torch_load(Path(path), RLCheckpointError, "RL checkpoint")
+        if not isinstance(state, dict):
+            raise RLCheckpointError(f"{path}: not an RL checkpoint (a {type(state).__name__}, not a dict)")
+        checks = {"format_version": RL_CHECKPOINT_VERSION, "feature_spec": self.net.spec.to_dict(),
+                  "net_sizes": plain(self.net.sizes())}
+        for field_name, expected in checks.items():
+            if field_name not in state:
+                raise RLCheckpointError(f"{path}: RL checkpoint has no {field_name!r} field")
+            if plain(state[field_name]) != expected:
+                raise RLCheckpointError(f"{path}: RL checkpoint {field_name} is {state[field_name]!r}, this "
+                                        f"trainer needs {expected!r}")
+        missing = [key for key in ("net", "target_net", "optimizer", "episode", "rng", "memory", "history")
+                   if key not in state]
+        if missing:
+            raise RLCheckpointError(f"{path}: RL checkpoint lacks {missing}")
         self.load_state_dict(state)
 
 
@@ -302,31 +382,40 @@ def _py_tuple(state: Any) -> tuple:
 
 
 def measure_decision_ms(env: Any, net: ValueNetwork, gamma: float = 0.9, repeats: int = 200,
-                        seed: int = 0) -> dict[str, float]:
-    """Median milliseconds of one greedy decision: the env's look-ahead, the features + network
-    forward, and both together (the number that must stay <= 2 ms for 81 actions, 5 humans).
+                        seed: int = 0, steps: int = 8) -> dict[str, float]:
+    """Milliseconds of one greedy decision (median and 90th percentile): the env's look-ahead, the
+    features, the network forward, and all of it (the number that must stay <= 2 ms for 81
+    actions, 5 humans). Measured ``steps`` steps into an episode (so everyone moves).
 
     Also the process CPU time of a decision (``decision_cpu_ms``): on a machine shared with other
     jobs the wall time includes waiting for a core, the CPU time does not."""
     obs, _ = env.reset(seed=seed)
+    for _ in range(steps):
+        obs, *_ = env.step(int(env.action_space.n) - 1)
     net.eval()
-    look, model, total, cpu = [], [], [], []
+    base = getattr(env, "unwrapped", env)
+    disc = step_discount(gamma, env_time_step(env), float(obs["ego"][7]))
+    parts: dict[str, list[float]] = {"lookahead": [], "features": [], "network": [], "decision": [],
+                                     "decision_cpu": []}
     for _ in range(repeats):
         c0 = time.process_time()
         t0 = time.perf_counter()
-        next_obs, rewards, terminated = getattr(env, "unwrapped", env).lookahead()
+        next_obs, rewards, terminated = base.lookahead()
         t1 = time.perf_counter()
         with torch.inference_mode():
-            t_obs = {k: torch.as_tensor(np.asarray(v)) for k, v in next_obs.items()}
-            values, _ = net(observation_features(t_obs, net.spec, drop_absent=True).compact())
-            disc = step_discount(gamma, env_time_step(env), float(obs["ego"][7]))
-            v = np.where(terminated, 0.0, values[..., 0].numpy())
-            int(np.argmax(np.asarray(rewards) + disc * v))
-        t2 = time.perf_counter()
-        cpu.append(time.process_time() - c0)
-        look.append(t1 - t0)
-        model.append(t2 - t1)
-        total.append(t2 - t0)
-    ms = lambda x: float(np.median(x) * 1e3)  # noqa: E731
-    return {"lookahead_ms": ms(look), "network_ms": ms(model), "decision_ms": ms(total),
-            "decision_cpu_ms": ms(cpu), "actions": float(len(rewards))}
+            features = lookahead_features(next_obs, net.spec)
+            t2 = time.perf_counter()
+            values, _ = net(features)
+        v = np.where(np.asarray(terminated, bool), 0.0, values[..., 0].numpy().astype(np.float64))
+        int(np.argmax(np.asarray(rewards, np.float64) + disc * v))
+        t3 = time.perf_counter()
+        parts["decision_cpu"].append(time.process_time() - c0)
+        parts["lookahead"].append(t1 - t0)
+        parts["features"].append(t2 - t1)
+        parts["network"].append(t3 - t2)
+        parts["decision"].append(t3 - t0)
+    out = {f"{k}_ms": float(np.median(v) * 1e3) for k, v in parts.items()}
+    out.update({f"{k}_p90_ms": float(np.percentile(v, 90) * 1e3) for k, v in parts.items()})
+    out["actions"] = float(len(rewards))
+    out["humans"] = float(np.asarray(next_obs["mask"])[0].sum())
+    return out

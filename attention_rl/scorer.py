@@ -84,6 +84,38 @@ def atomic_torch_save(obj: Any, path: str | os.PathLike) -> None:
         raise
 
 
+def checked_torch_load(path: str | os.PathLike, error: type[Exception] = ValueError, what: str = "file",
+                       map_location: str | torch.device = "cpu") -> Any:
+    """``torch.load(weights_only=True)`` of a file written by :func:`atomic_torch_save`, every failure
+    raised as ``error`` naming the path and the problem.
+
+    A torch file is a zip archive whose members carry CRC-32 checksums that torch itself does not
+    verify, so a flipped byte in a tensor would load silently; they are checked here first (one read
+    of the file). weights_only loading refuses any pickle that would build objects other than
+    tensors and plain containers, so a file carrying code is refused and the code never runs."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} not found: {path}")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            bad_member = archive.testzip()
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+        raise error(f"{path}: not a complete {what} (truncated, or not written by torch.save): {exc}") from exc
+    if bad_member is not None:
+        raise error(f"{path}: corrupt {what}: checksum mismatch in archive member {bad_member!r}")
+    try:
+        return torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as exc:
+        lines = [ln for ln in str(exc).splitlines() if ln.strip()]
+        # torch's message: advice first, then the offending global ("Unsupported global ..."), then a link
+        first = next((ln for ln in lines if "global" in ln.lower()), lines[0] if lines else "")
+        raise error(f"{path}: refused: the {what} carries objects other than tensors and plain containers "
+                    f"(weights_only loading runs no code): {first}") from exc
+    except (RuntimeError, EOFError, zipfile.BadZipFile, ValueError, OSError, AttributeError, TypeError,
+            KeyError, IndexError) as exc:
+        raise error(f"{path}: unreadable {what}: {exc}") from exc
+
+
 def export_scorer(value_network: ValueNetwork | AttentionScorer, path: str | os.PathLike,
                   provenance: Mapping[str, Any] | None = None) -> None:
     """Write the scorer part of ``value_network`` (goal-free) as one self-describing file."""
@@ -204,14 +236,7 @@ def load_scorer(path: str | os.PathLike, expected_spec: FeatureSpec | None = Non
                 map_location: str | torch.device = "cpu") -> FrozenScorer:
     """Read a scorer file (weights_only: no code runs) and check its format and feature spec."""
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"scorer file not found: {path}")
-    try:
-        payload = torch.load(path, map_location=map_location, weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, ValueError, OSError,
-            AttributeError, TypeError, KeyError, IndexError) as exc:
-        raise ScorerFormatError(f"{path}: not a readable scorer file (corrupt, truncated, or carries "
-                                f"code that weights_only loading refuses): {exc}") from exc
+    payload = checked_torch_load(path, ScorerFormatError, "scorer file", map_location)
     if not isinstance(payload, dict):
         raise ScorerFormatError(f"{path}: expected a dict, found {type(payload).__name__}")
     missing = [k for k in _KEYS if k not in payload]

@@ -3,7 +3,7 @@
 ``python -m bench.stage2 [--fold eth] [--batches 8] [--threads 2]``
 
 * training cost = forward + backward + RMSprop step of teacher forcing on whole-window batches of
-  the fold's train split, divided by the pedestrian-frames processed (one pedestrian at one of the
+  the fold's train split, divided by the pedestrian-frames processed (median over the batches) (one pedestrian at one of the
   T-1 = 19 LSTM steps of a window). The scorer's weights are precomputed as in training (cached
   once per scorer and data set; their cost is printed separately, it is not per epoch).
 * seconds per epoch = measured cost x the split's pedestrian-frames (an extrapolation from
@@ -24,6 +24,7 @@ import torch
 from attention_rl.scorer import load_scorer, random_scorer
 from predictor.model import FUSIONS, ModelConfig, PairIndex, SocialLSTM, sequence_nll
 from predictor.rollout import make_batch, rollout, window_attention
+from predictor.train import TrainConfig
 
 REFERENCE_MS = 0.52
 TARGET_MS = 0.05
@@ -44,7 +45,7 @@ def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed
     for k in range(n_batches + 1):
         batches.append(make_batch(sub, np.arange(start, start + len(ids[k])), att))
         start += len(ids[k])
-    elapsed, frames = 0.0, 0
+    per_batch = []
     for k, b in enumerate(batches):
         t = time.perf_counter()
         raw = model(b.positions, b.pairs, b.attention)
@@ -54,9 +55,10 @@ def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed
         torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
         opt.step()
         if k > 0:  # first batch = warm-up
-            elapsed += time.perf_counter() - t
-            frames += b.positions.shape[0] * (b.positions.shape[1] - 1)
-    return 1000.0 * elapsed / frames, pre
+            frames = b.positions.shape[0] * (b.positions.shape[1] - 1)
+            per_batch.append(1000.0 * (time.perf_counter() - t) / frames)
+    # median over batches: robust to other processes' bursts on a shared machine
+    return float(np.median(per_batch)), pre
 
 
 def synthetic_scene(n: int, obs_len: int, seed: int) -> torch.Tensor:
@@ -83,8 +85,8 @@ def rollout_time(scorer, fusion: str, n_peds: int, repeats: int = 3) -> float:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--fold", default="eth")
-    ap.add_argument("--batches", type=int, default=8, help="measured batches per fusion mode")
-    ap.add_argument("--batch-windows", type=int, default=64)
+    ap.add_argument("--batches", type=int, default=24, help="measured batches per fusion mode")
+    ap.add_argument("--batch-windows", type=int, default=TrainConfig.batch_windows)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--scorer", default=None, help="scorer file (default: a random scorer, same cost)")
     ap.add_argument("--fusions", default=",".join(FUSIONS))
@@ -101,7 +103,7 @@ def main(argv: list[str] | None = None) -> None:
         ms, pre = train_cost(ws, fusion, scorer, args.batch_windows, args.batches, seed=0)
         epoch_s = ms * total_frames / 1000.0
         verdict = "OK" if ms <= TARGET_MS else "ABOVE TARGET"
-        print(f"[{fusion:8s}] training {ms:.4f} ms / pedestrian-frame (fwd+bwd+step; reference {REFERENCE_MS}, "
+        print(f"[{fusion:8s}] training {ms:.4f} ms / pedestrian-frame (median; fwd+bwd+step; reference {REFERENCE_MS}, "
               f"target <= {TARGET_MS}: {verdict}); epoch ~{epoch_s:.1f} s (extrapolated from {args.batches} "
               f"batches of {args.batch_windows} windows); scorer precompute {pre:.2f} s for "
               f"{(args.batches + 1) * args.batch_windows} windows (one-off, cached)")

@@ -16,7 +16,8 @@ train:                 # mirrors predictor.train.TrainConfig (seed comes from th
   lr: 0.003
   rmsprop_alpha: 0.99
   epochs: 30
-  batch_windows: 64
+  batch_windows: 16     # whole windows per batch (64 gives too few updates per epoch on ETH/UCY)
+  warmup_steps: 100     # linear learning-rate warm-up: RMSprop's first steps are ~10x lr otherwise
   grad_clip: 10.0
   loss_from_frame: 1
   device: cpu
@@ -25,6 +26,7 @@ train:                 # mirrors predictor.train.TrainConfig (seed comes from th
   attention_cache_dir: ${hydra:runtime.cwd}/.cache/attention
   eval_batch_windows: 256
   eval_max_pairs: 400000
+  progress_bar: true
 eval:
   n_samples: 20        # best-of-N sampled rollouts (second, labelled column)
   plots: true          # training curves and trajectory plots in the run directory

@@ -58,6 +58,29 @@ def require_positive(values: dict[str, Any], prefix: str) -> None:
             raise ConfigError(f"{prefix}.{key} must be > 0, got {value!r}")
 
 
+def require_int(values: dict[str, Any], prefix: str, minimum: int = 1) -> None:
+    """Counts that must be whole numbers >= ``minimum`` (2.5 episodes is a typo, not a request)."""
+    for key, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ConfigError(f"{prefix}.{key} must be an integer, got {value!r}")
+        if value < minimum:
+            raise ConfigError(f"{prefix}.{key} must be >= {minimum}, got {value!r}")
+
+
+def require_range(values: dict[str, Any], prefix: str, low: float, high: float, low_open: bool = False) -> None:
+    """Probabilities and discounts: a number in [low, high] (or (low, high] with ``low_open``)."""
+    for key, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
+            raise ConfigError(f"{prefix}.{key} must be a number, got {value!r}")
+        if value > high or value < low or (low_open and value == low):
+            interval = f"{'(' if low_open else '['}{low}, {high}]"
+            raise ConfigError(f"{prefix}.{key} must be in {interval}, got {value!r}")
+
+
+class ResumeError(ValueError):
+    """A checkpoint that a resumed run cannot continue from; the message names the file and the field."""
+
+
 def seed_everything(seed: int) -> None:
     """One seed drives Python, numpy and torch (the environment and action space take it at reset)."""
     import torch

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -30,14 +31,19 @@ from attention_rl.features import FeatureSpec
 from attention_rl.imitation import ImitationConfig, run_imitation
 from attention_rl.networks import ValueNetwork
 from attention_rl.rl import RLConfig, RLTrainer, epsilon_at, make_logger
-from attention_rl.scorer import atomic_torch_save, export_scorer
+from attention_rl.scorer import atomic_torch_save, checked_torch_load, export_scorer
 from crowdenv.env import CrowdEnv, EnvConfig
-from pipelines.config import ConfigError, build, code_revision, require_positive, seed_everything
+from pipelines.config import (ConfigError, ResumeError, build, code_revision, require_int, require_positive,
+                              require_range, seed_everything, set_threads)
+from predictor.train import TrainingDivergedError
 
 log = logging.getLogger("stage1")
 
 # Validation seeds come from another base seed than the test seeds so the two sets never overlap.
 VALIDATION_SEED_OFFSET = 100_000
+# Version of the pipeline's checkpoints (imitation.pt, rl.pt): a resumed run refuses any other.
+RESUME_FORMAT_VERSION = 1
+OPTIMIZERS = ("adam", "sgd")
 
 
 @dataclasses.dataclass
@@ -58,6 +64,7 @@ class Stage1Settings:
     test_episodes: int
     attention_gif: bool
     plots: bool
+    num_threads: int = 1
 
 
 def settings_from_config(cfg: DictConfig) -> Stage1Settings:
@@ -76,27 +83,44 @@ def settings_from_config(cfg: DictConfig) -> Stage1Settings:
     if name not in ("sarl", "sb3_dqn"):
         raise ConfigError(f"algo.name must be 'sarl' or 'sb3_dqn', got {name!r}")
     imitation = build(ImitationConfig, dict(cfg.algo.imitation) | {"seed": seed}, "algo.imitation")
-    require_positive({"episodes": imitation.episodes, "epochs": imitation.epochs,
-                      "batch_size": imitation.batch_size, "lr": imitation.lr}, "algo.imitation")
+    require_int({"episodes": imitation.episodes, "epochs": imitation.epochs,
+                 "batch_size": imitation.batch_size}, "algo.imitation")
+    require_positive({"lr": imitation.lr}, "algo.imitation")
+    require_range({"gamma": imitation.gamma}, "algo.imitation", 0.0, 1.0, low_open=True)
+    if imitation.optimizer not in OPTIMIZERS:
+        raise ConfigError(f"algo.imitation.optimizer must be one of {list(OPTIMIZERS)}, got {imitation.optimizer!r}")
     rl = dqn = None
     if name == "sarl":
         rl = build(RLConfig, dict(cfg.algo.rl) | {"seed": seed}, "algo.rl")
-        require_positive({"episodes": rl.episodes, "batch_size": rl.batch_size, "capacity": rl.capacity,
-                          "lr": rl.lr, "target_update_episodes": rl.target_update_episodes}, "algo.rl")
+        require_int({"episodes": rl.episodes, "batch_size": rl.batch_size, "capacity": rl.capacity,
+                     "target_update_episodes": rl.target_update_episodes}, "algo.rl")
+        require_int({"batches_per_episode": rl.batches_per_episode, "epsilon_decay_episodes": rl.epsilon_decay_episodes,
+                     "checkpoint_every_episodes": rl.checkpoint_every_episodes,
+                     "log_every_episodes": rl.log_every_episodes, "torch_threads": rl.torch_threads},
+                    "algo.rl", minimum=0)
+        require_positive({"lr": rl.lr}, "algo.rl")
+        require_range({"epsilon_start": rl.epsilon_start, "epsilon_end": rl.epsilon_end}, "algo.rl", 0.0, 1.0)
+        require_range({"gamma": rl.gamma}, "algo.rl", 0.0, 1.0, low_open=True)
+        if rl.optimizer not in OPTIMIZERS:
+            raise ConfigError(f"algo.rl.optimizer must be one of {list(OPTIMIZERS)}, got {rl.optimizer!r}")
     else:
         from attention_rl.sb3_dqn import DQNConfig
 
         dqn_values = dict(cfg.algo.dqn)
-        dqn_values.pop("checkpoint_every_steps", None)
+        every_steps = dqn_values.pop("checkpoint_every_steps", 10_000)
         dqn = build(DQNConfig, dqn_values | {"seed": seed}, "algo.dqn")
-        require_positive({"total_timesteps": dqn.total_timesteps, "batch_size": dqn.batch_size}, "algo.dqn")
-    require_positive({"every_episodes": cfg.eval.every_episodes, "val_episodes": cfg.eval.val_episodes,
-                      "test_episodes": cfg.eval.test_episodes}, "eval")
+        require_int({"total_timesteps": dqn.total_timesteps, "batch_size": dqn.batch_size,
+                     "checkpoint_every_steps": every_steps}, "algo.dqn")
+    require_int({"every_episodes": cfg.eval.every_episodes, "val_episodes": cfg.eval.val_episodes,
+                 "test_episodes": cfg.eval.test_episodes}, "eval")
+    threads = cfg.get("num_threads", 1)
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ConfigError(f"num_threads must be an int >= 1, got {threads!r}")
     return Stage1Settings(
         seed=seed, resume=bool(cfg.resume), env=env, spec=spec, network=network, algo=name,
         imitation=imitation, rl=rl, dqn=dqn, eval_every=int(cfg.eval.every_episodes),
         val_episodes=int(cfg.eval.val_episodes), test_episodes=int(cfg.eval.test_episodes),
-        attention_gif=bool(cfg.eval.attention_gif), plots=bool(cfg.plots),
+        attention_gif=bool(cfg.eval.attention_gif), plots=bool(cfg.plots), num_threads=threads,
     )
 
 
@@ -109,6 +133,48 @@ def make_network(settings: Stage1Settings) -> ValueNetwork:
 
 
 # ------------------------------------------------------------------------------------------------
+# checkpoints a resumed run continues from: validated before anything is restored
+# ------------------------------------------------------------------------------------------------
+def checkpoint_header(settings: Stage1Settings, net: ValueNetwork) -> dict[str, Any]:
+    """What a resumed run must agree with: format, feature contract, network sizes, seed."""
+    return {"format_version": RESUME_FORMAT_VERSION, "feature_spec": settings.spec.to_dict(),
+            "net_sizes": net.sizes(), "seed": settings.seed}
+
+
+def load_resume_state(path: Path, settings: Stage1Settings, net: ValueNetwork, keys: tuple[str, ...]
+                      ) -> dict[str, Any]:
+    """Read a checkpoint of this pipeline and refuse, naming the field, one this run cannot continue."""
+    state = checked_torch_load(path, ResumeError, "stage 1 checkpoint")
+    if not isinstance(state, dict):
+        raise ResumeError(f"{path}: expected a dict, found {type(state).__name__}")
+    header = checkpoint_header(settings, net)
+    missing = [k for k in (*header, *keys) if k not in state]
+    if missing:
+        raise ResumeError(f"{path}: missing fields {missing} (not a checkpoint of this pipeline's format "
+                          f"{RESUME_FORMAT_VERSION})")
+    if state["format_version"] != RESUME_FORMAT_VERSION:
+        raise ResumeError(f"{path}: format_version differs: file has {state['format_version']!r}, "
+                          f"expected {RESUME_FORMAT_VERSION}")
+    for field in ("feature_spec", "net_sizes"):
+        got, want = state[field], header[field]
+        for key in sorted(set(got) | set(want)):
+            if got.get(key) != want.get(key):
+                raise ResumeError(f"{path}: {field}.{key} differs: file has {got.get(key)!r}, this run has "
+                                  f"{want.get(key)!r}")
+    if state["seed"] != settings.seed:
+        raise ResumeError(f"{path}: seed differs: file has {state['seed']!r}, this run has {settings.seed!r}")
+    return state
+
+
+def restore(path: Path, what: str, apply: Any) -> None:
+    """Run ``apply`` (load_state_dict calls); a mismatch it meets is reported against ``path``."""
+    try:
+        apply()
+    except (RuntimeError, KeyError, ValueError, TypeError, IndexError) as exc:
+        raise ResumeError(f"{path}: cannot restore {what}: {exc}") from exc
+
+
+# ------------------------------------------------------------------------------------------------
 # imitation (checkpointed as one unit: demonstrations are cheap to redo, but we keep them anyway)
 # ------------------------------------------------------------------------------------------------
 def imitation_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, ckpt_dir: Path,
@@ -118,10 +184,10 @@ def imitation_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, 
 
     capacity = settings.rl.capacity if settings.rl else 100_000
     if settings.resume and path.exists():
-        state = torch.load(path, map_location="cpu", weights_only=True)
-        net.load_state_dict(state["net"])
+        state = load_resume_state(path, settings, net, ("net", "memory", "summary"))
         memory = ReplayMemory(capacity, settings.env.max_humans)
-        memory.load_state_dict(state["memory"])
+        restore(path, "the network and replay memory",
+                lambda: (net.load_state_dict(state["net"]), memory.load_state_dict(state["memory"])))
         log.info("resume: imitation restored from %s", path)
         return memory, dict(state["summary"])
     log.info("imitation: %d ORCA demonstrations, %d epochs", settings.imitation.episodes, settings.imitation.epochs)
@@ -129,7 +195,8 @@ def imitation_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, 
     summary = {"epoch_losses": [float(x) for x in result.epoch_losses],
                "demo_stats": {k: float(v) for k, v in result.demo_stats.items()},
                "seconds_collect": result.seconds_collect, "seconds_train": result.seconds_train}
-    atomic_torch_save({"net": net.state_dict(), "memory": result.memory.state_dict(), "summary": summary}, path)
+    atomic_torch_save({**checkpoint_header(settings, net), "net": net.state_dict(),
+                       "memory": result.memory.state_dict(), "summary": summary}, path)
     log.info("imitation done: final loss %.5f, demos %s", result.epoch_losses[-1], summary["demo_stats"])
     return result.memory, summary
 
@@ -150,15 +217,17 @@ def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: V
     validation_path = run_dir / "validation.csv"
     validations: list[dict[str, Any]] = []
     if settings.resume and rl_ckpt.exists():
-        trainer.resume(rl_ckpt)
-        state = torch.load(rl_ckpt, map_location="cpu", weights_only=True)
+        # RLTrainer.resume(path) is torch.load + load_state_dict; validated here first
+        state = load_resume_state(rl_ckpt, settings, net, ("net", "target_net", "optimizer", "episode", "rng",
+                                                           "memory", "history"))
+        restore(rl_ckpt, "the RL trainer", lambda: trainer.load_state_dict(state))
         validations = list(state.get("validations", []))
         log.info("resume: RL continues at episode %d of %d", trainer.episode, cfg.episodes)
     else:
         trainer.update_target()  # the target starts from the imitation network
 
     def save() -> None:
-        state = trainer.state_dict()
+        state = trainer.state_dict() | checkpoint_header(settings, net)
         state["validations"] = validations
         atomic_torch_save(state, rl_ckpt)
         write_history(trainer.history, run_dir / "metrics.csv")
@@ -169,6 +238,11 @@ def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: V
                     mininterval=2.0, dynamic_ncols=True)
     while trainer.episode < cfg.episodes:
         row = trainer.train_episode()
+        if not math.isfinite(row["loss"]) and len(trainer.memory) and cfg.batches_per_episode:
+            # stop before the diverged network reaches a checkpoint: rl.pt stays the last good one
+            raise TrainingDivergedError(f"non-finite TD loss {row['loss']} at RL episode {trainer.episode}; "
+                                        f"last good checkpoint kept at "
+                                        f"{rl_ckpt if rl_ckpt.exists() else '(none yet)'}")
         progress.update(1)
         progress.set_postfix(event=row["event"], eps=f"{row['epsilon']:.2f}", loss=f"{row['loss']:.4f}",
                              refresh=False)
@@ -314,6 +388,7 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     ckpt_dir = run_dir / "checkpoints"
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     seed_everything(settings.seed)
+    set_threads(settings.num_threads)
     started = time.perf_counter()
 
     env = make_env(settings)

@@ -53,6 +53,9 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 CACHE_FORMAT_VERSION = 1
 _NON_FINITE_WORDS = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"}
 _COLUMNS = ("frame", "ped", "x", "y")
+# Frame and pedestrian ids are read as float64 then cast to int64: beyond 2**53 they are no longer
+# exact (and beyond 2**63 the cast wraps), so larger ids are refused instead of silently changed.
+_MAX_ID = 2**53
 
 
 class DataFileError(ValueError):
@@ -155,10 +158,13 @@ def split_files(root: str | os.PathLike, fold: str, split: str) -> list[Path]:
 # ----------------------------------------------------------------------------------------------
 # reading and validating one file
 # ----------------------------------------------------------------------------------------------
-def _bad_value_message(text: str, column: str) -> str:
-    if text.strip().lower() in _NON_FINITE_WORDS:
+_COMMA_HINT = "; the fields look comma-separated, but the format is tab- or whitespace-separated"
+
+
+def _bad_value_message(text: str, column: str, value: float) -> str:
+    if text.strip().lower() in _NON_FINITE_WORDS or math.isinf(value):
         return f"non-finite value {text!r} in column {column!r}"
-    return f"non-numeric value {text!r} in column {column!r}"
+    return f"non-numeric value {text!r} in column {column!r}" + (_COMMA_HINT if "," in text else "")
 
 
 def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None) -> pd.DataFrame:
@@ -172,7 +178,7 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None)
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows editors) is not data
     except UnicodeDecodeError as exc:
         raise DataFileError(f"{path}: not a UTF-8 text file ({exc})") from exc
     lines = pd.Series(text.splitlines(), dtype=object)
@@ -182,8 +188,9 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None)
     wrong = np.flatnonzero(~blank & (n_fields != len(_COLUMNS)))
     if wrong.size:
         i = int(wrong[0])
+        hint = _COMMA_HINT if "," in lines.iloc[i] else ""
         raise DataFileError(f"{path}: row {i + 1}: expected {len(_COLUMNS)} columns (frame ped x y), "
-                            f"found {int(n_fields[i])}")
+                            f"found {int(n_fields[i])}{hint}")
     if blank.all():
         raise DataFileError(f"{path}: empty file (no data rows)")
     rows = np.flatnonzero(~blank) + 1
@@ -197,13 +204,19 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         column = next(c for c in _COLUMNS if not np.isfinite(values[c][i]))
-        raise DataFileError(f"{path}: row {rows[i]}: {_bad_value_message(table[column].iloc[i], column)}")
+        raise DataFileError(f"{path}: row {rows[i]}: "
+                            f"{_bad_value_message(table[column].iloc[i], column, values[column][i])}")
     for column in ("frame", "ped"):
         fractional = np.flatnonzero(values[column] != np.round(values[column]))
         if fractional.size:
             i = int(fractional[0])
             raise DataFileError(
                 f"{path}: row {rows[i]}: {column} id {table[column].iloc[i]!r} is not an integer")
+        huge = np.flatnonzero(np.abs(values[column]) > _MAX_ID)
+        if huge.size:
+            i = int(huge[0])
+            raise DataFileError(f"{path}: row {rows[i]}: {column} id {table[column].iloc[i]!r} is too large "
+                                f"(ids must be within +-2**53 to be read exactly)")
     frame = values["frame"].astype(np.int64)
     ped = values["ped"].astype(np.int64)
     out_of_order = int(np.count_nonzero(np.diff(frame) < 0))
@@ -234,7 +247,9 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None)
             bad_row = df.iloc[off_grid].sort_values("row").iloc[0]
             raise DataFileError(
                 f"{path}: row {int(bad_row['row'])}: frame id {int(bad_row['frame'])} is off the frame grid "
-                f"(first frame {origin}, step {step}: ids must be {origin} + k*{step})")
+                f"(first frame {origin}, step {step}: ids must be {origin} + k*{step}; "
+                f"does the frame step change in this file?)")
+        _check_step_constant(path, df, step)
     if out_of_order:
         logger.info("%s: %d rows out of frame order; sorted by frame", path, out_of_order)
     df.attrs["frame_step"] = step
@@ -242,6 +257,33 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None)
     df.attrs["report"] = {"rows": int(len(df)), "blank_lines": int(blank.sum()),
                           "rows_out_of_order": out_of_order, "frame_step": step}
     return df
+
+
+def _check_step_constant(path: Path, df: pd.DataFrame, step: int) -> None:
+    """Refuse a file whose frame step changes to a multiple of ``step`` (e.g. 10 in one part, 20 or
+    5 in another). The grid check cannot see it (k*step is on the grid); the windows would be cut
+    on the finer step, with the wrong time between frames. The sign: a pedestrian seen in three
+    consecutive distinct frames that are the same k*step apart (k >= 2) with no frame in between,
+    i.e. sampled regularly at a coarser step. Legitimate holes (frames where nobody is annotated)
+    are single gaps between busy stretches and never look like that on ETH/UCY."""
+    frames = np.unique(df["frame"].to_numpy())
+    if frames.size < 3:
+        return
+    gap = np.diff(frames) // step  # in grid steps, between consecutive distinct frames
+    candidate = np.flatnonzero((gap[:-1] >= 2) & (gap[:-1] == gap[1:]))  # frames[c], [c+1], [c+2]
+    if not candidate.size:
+        return
+    by_frame = df.groupby("frame")["ped"].apply(frozenset)
+    for c in candidate:
+        a, b, e = (by_frame[frames[c + k]] for k in range(3))
+        common = a & b & e
+        if common:
+            ped = min(common)
+            rows = df["row"][(df["frame"] == frames[c + 2]) & (df["ped"] == ped)]
+            raise DataFileError(
+                f"{path}: row {int(rows.iloc[0])}: the frame step changes: pedestrian {ped} is at frames "
+                f"{int(frames[c])}, {int(frames[c + 1])}, {int(frames[c + 2])} ({int(gap[c]) * step} apart, "
+                f"no frames between) while the file's frame step is {step}")
 
 
 # ----------------------------------------------------------------------------------------------

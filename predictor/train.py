@@ -9,6 +9,9 @@
 * Checkpoints (``last.pt`` every epoch, ``best.pt`` by validation ADE) are plain dicts of tensors
   and builtins, readable with ``torch.load(weights_only=True)``, written atomically. ``metrics.csv``
   is rewritten from the checkpoint's history on resume, so a crash never duplicates rows.
+* RMSprop warm-up: torch's RMSprop starts its running mean square at 0, so its first steps move
+  every weight by ~10 x lr (lr / sqrt(1 - alpha)); at lr 0.003 that blew the NLL up to ~1e4 on
+  ETH/UCY before it recovered. A linear warm-up over ``warmup_steps`` updates avoids it.
 * One seed drives torch (initialisation, dropout) and numpy; the epoch's window order is drawn
   from ``numpy.random.default_rng([seed, epoch])`` so a resumed run shuffles exactly as an
   uninterrupted one, and the torch RNG state is restored from the checkpoint.
@@ -28,8 +31,9 @@ from typing import Any, Callable
 
 import numpy as np
 import torch
+from tqdm.auto import tqdm
 
-from attention_rl.scorer import atomic_torch_save
+from attention_rl.scorer import atomic_torch_save, checked_torch_load
 from predictor import metrics
 from predictor.model import ModelConfig, SocialLSTM, sequence_nll
 from predictor.rollout import (WindowAttention, make_batch, rollout, sample_rollouts, scorer_fingerprint,
@@ -45,6 +49,14 @@ class TrainingDivergedError(FloatingPointError):
     """A non-finite loss or gradient; the last good checkpoint is left untouched."""
 
 
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be used (truncated, corrupt, other format, carries code);
+    the message names the file and what is wrong."""
+
+
+_CHECKPOINT_KEYS = ("format_version", "model_config", "model")
+
+
 @dataclass
 class TrainConfig:
     """Alahi et al.'s optimiser settings as defaults; mirrored by conf/ YAML. Dropout is a model
@@ -53,7 +65,8 @@ class TrainConfig:
     lr: float = 0.003
     rmsprop_alpha: float = 0.99  # torch's default smoothing constant
     epochs: int = 30
-    batch_windows: int = 64  # whole windows per batch
+    batch_windows: int = 16  # whole windows per batch (~170 pedestrians; 175 updates per ETH-fold epoch)
+    warmup_steps: int = 100  # linear learning-rate warm-up (optimizer steps); 0 = none
     grad_clip: float = 10.0  # max global L2 norm of the gradient
     loss_from_frame: int = 1  # NLL over target frames loss_from_frame..T-1 (1 = all steps, 8 = predicted only)
     seed: int = 0
@@ -61,15 +74,26 @@ class TrainConfig:
     num_threads: int | None = 2  # torch intra-op threads (None = leave torch's setting)
     checkpoint_dir: str = "checkpoints"  # relative to run_dir unless absolute
     attention_cache_dir: str | None = ".cache/attention"  # scorer weights on ground truth (None = no cache)
+    progress_bar: bool = False  # a tqdm bar over each epoch's batches (the pipeline turns it on)
     eval_batch_windows: int = 256  # windows per rollout batch at validation / test time
     eval_max_pairs: int = 400_000  # padded scorer slots per rollout batch (memory bound)
 
     def __post_init__(self) -> None:
         if not self.lr > 0:
             raise ValueError(f"train.lr must be > 0, got {self.lr}")
+        for name in ("epochs", "batch_windows", "eval_batch_windows", "eval_max_pairs", "loss_from_frame"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise ValueError(f"train.{name} must be an integer, got {value!r}")
+        if self.num_threads is not None and (isinstance(self.num_threads, bool)
+                                             or not isinstance(self.num_threads, (int, np.integer))
+                                             or self.num_threads < 0):
+            raise ValueError(f"train.num_threads must be a non-negative integer or null, got {self.num_threads!r}")
         for name in ("epochs", "batch_windows", "eval_batch_windows", "eval_max_pairs"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"train.{name} must be >= 1, got {getattr(self, name)}")
+        if int(self.warmup_steps) < 0:
+            raise ValueError(f"train.warmup_steps must be >= 0, got {self.warmup_steps}")
         if not self.grad_clip > 0:
             raise ValueError(f"train.grad_clip must be > 0, got {self.grad_clip}")
         if int(self.loss_from_frame) < 1:
@@ -143,12 +167,25 @@ def build_model(model_cfg: ModelConfig, device: str = "cpu") -> SocialLSTM:
 
 
 def load_checkpoint(path: str | os.PathLike, device: str = "cpu") -> tuple[SocialLSTM, dict[str, Any]]:
-    """A model from a checkpoint file (weights_only) and the raw checkpoint dict."""
-    ckpt = torch.load(path, map_location=device, weights_only=True)
-    if ckpt.get("format_version") != CHECKPOINT_VERSION:
-        raise ValueError(f"{path}: checkpoint format_version {ckpt.get('format_version')!r} != {CHECKPOINT_VERSION}")
-    model = build_model(ModelConfig.from_dict(ckpt["model_config"]), device)
-    model.load_state_dict(ckpt["model"])
+    """A model from a checkpoint file (weights_only) and the raw checkpoint dict; any problem raises
+    :class:`CheckpointError` naming the file and what is wrong."""
+    ckpt = checked_torch_load(path, CheckpointError, "stage 2 checkpoint", device)
+    if not isinstance(ckpt, dict):
+        raise CheckpointError(f"{path}: expected a dict, found {type(ckpt).__name__}")
+    missing = [k for k in _CHECKPOINT_KEYS if k not in ckpt]
+    if missing:
+        raise CheckpointError(f"{path}: missing fields {missing}")
+    if ckpt["format_version"] != CHECKPOINT_VERSION:
+        raise CheckpointError(f"{path}: format_version differs: file has {ckpt['format_version']!r}, "
+                              f"expected {CHECKPOINT_VERSION}")
+    try:
+        model = build_model(ModelConfig.from_dict(dict(ckpt["model_config"])), device)
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(f"{path}: bad model_config: {exc}") from exc
+    try:
+        model.load_state_dict(ckpt["model"])
+    except (RuntimeError, TypeError, KeyError) as exc:
+        raise CheckpointError(f"{path}: the model weights do not fit its model_config: {exc}") from exc
     return model, ckpt
 
 
@@ -252,6 +289,8 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
     seed_everything(train_cfg.seed)
     model = build_model(model_cfg, device)
     opt = torch.optim.RMSprop(model.parameters(), lr=train_cfg.lr, alpha=train_cfg.rmsprop_alpha)
+    warm = int(train_cfg.warmup_steps)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: min(1.0, (step + 1) / warm) if warm else 1.0)
     history: list[dict[str, Any]] = []
     start_epoch, best_ade = 0, math.inf
     fingerprint = scorer_fingerprint(scorer) if (scorer is not None and model_cfg.uses_attention) else None
@@ -265,6 +304,7 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
             raise ValueError(f"resume: {last_path} was trained with another scorer")
         model.load_state_dict(ckpt["model"])
         opt.load_state_dict(ckpt["optimizer"])
+        sched.load_state_dict(ckpt["scheduler"])
         _set_rng_state(ckpt["rng"])
         history = list(ckpt["history"])
         start_epoch, best_ade = int(ckpt["epoch"]), float(ckpt["best_val_ade"])
@@ -282,8 +322,8 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
     def checkpoint(epoch: int) -> dict[str, Any]:
         return {"format_version": CHECKPOINT_VERSION, "model_config": model_cfg.to_dict(),
                 "train_config": train_cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
-                "epoch": epoch, "history": history, "rng": _rng_state(), "best_val_ade": best_ade,
-                "scorer_fingerprint": fingerprint}
+                "scheduler": sched.state_dict(), "epoch": epoch, "history": history, "rng": _rng_state(),
+                "best_val_ade": best_ade, "scorer_fingerprint": fingerprint}
 
     F = train_cfg.loss_from_frame
     for epoch in range(start_epoch, train_cfg.epochs):
@@ -291,15 +331,17 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
         model.train()
         order = np.random.default_rng([train_cfg.seed, epoch]).permutation(len(train_set))
         total, count = 0.0, 0
-        for k in range(0, len(order), train_cfg.batch_windows):
+        starts = range(0, len(order), train_cfg.batch_windows)
+        for k in tqdm(starts, desc=f"epoch {epoch + 1}/{train_cfg.epochs}", unit="batch", leave=False,
+                      disable=not train_cfg.progress_bar, mininterval=2.0, dynamic_ncols=True):
             b = make_batch(train_set, order[k:k + train_cfg.batch_windows], train_att)
             pos = b.positions.to(device)
             raw = model(pos, b.pairs.to(device), None if b.attention is None else b.attention.to(device))
             loss = sequence_nll(model, raw, pos, F)
             if not torch.isfinite(loss):
                 raise TrainingDivergedError(
-                    f"non-finite training loss {float(loss.detach())} at epoch {epoch + 1}, batch {k // train_cfg.batch_windows}"
-                    f"; last good checkpoint kept at {last_path if last_path.exists() else '(none yet)'}")
+                    f"non-finite training loss {float(loss.detach())} at epoch {epoch + 1}, batch "
+                    f"{k // train_cfg.batch_windows}; last good checkpoint kept at {last_path if last_path.exists() else '(none yet)'}")
             opt.zero_grad(set_to_none=True)
             loss.backward()
             norm = torch.nn.utils.clip_grad_norm_(model.parameters(), train_cfg.grad_clip)
@@ -309,6 +351,7 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                     f"{k // train_cfg.batch_windows}; last good checkpoint kept at "
                     f"{last_path if last_path.exists() else '(none yet)'}")
             opt.step()
+            sched.step()
             n = pos.shape[0] * (pos.shape[1] - F)
             total += float(loss.detach()) * n
             count += n

@@ -18,7 +18,7 @@ from predictor.model import FUSIONS, ModelConfig, SocialLSTM
 from predictor.rollout import make_batch, rollout, sample_rollouts
 from predictor.train import predict
 
-torch.set_num_threads(2)
+torch.set_num_threads(1)  # tiny tensors: a second thread only adds contention on a shared machine
 OBS = 8
 
 

@@ -14,7 +14,7 @@ from predictor.model import (FUSIONS, Gaussian2D, ModelConfig, PairIndex, Social
                              grid_cells, pool, sequence_nll)
 from predictor.rollout import make_batch, rollout, window_attention
 
-torch.set_num_threads(2)
+torch.set_num_threads(1)  # tiny tensors: a second thread only adds contention on a shared machine
 
 
 @pytest.fixture(scope="module")

@@ -201,3 +201,40 @@ def test_sb3_dqn_warm_start_and_tiny_learn():
     obs, _ = env.reset(seed=0)
     assert 0 <= dqn_policy(model)(env, obs) < 81
     assert dqn_scorer(model) is model.q_net.features_extractor.scorer
+
+
+def test_stored_features_and_cached_td_targets_match_recomputation():
+    """Minibatches gather features stored at push time and TD targets cached per target update:
+    the same numbers as featurising the raw observations and running td_targets per batch."""
+    trainer = make_trainer(capacity=300)
+    trainer.train(episodes=2)  # a few episodes (the ring wraps: 300 slots)
+    mem = trainer.memory
+    idx = np.arange(len(mem))
+    b = mem.batch(idx)
+    fresh = observation_features(b["obs"], trainer.net.spec, drop_absent=True).compact()
+    stored = mem.features_batch(idx)
+    for k, v in fresh.to_dict().items():
+        assert torch.allclose(stored.to_dict()[k].float(), v.float(), atol=1e-6), k
+    trainer.update_target()
+    assert trainer.refresh_td_targets() == len(mem) and trainer.refresh_td_targets() == 0
+    assert torch.allclose(trainer._td_target[:len(mem)], td_targets(trainer.target_net, b), atol=1e-6)
+    clone = ReplayMemory.from_state_dict(mem.state_dict())  # raw only in the checkpoint
+    assert torch.equal(clone.features_batch(idx).maps, stored.maps)
+
+
+def test_shared_humans_features_match_general_path():
+    from attention_rl.features import FeatureSpec
+    from attention_rl.obs import shared_humans_features
+
+    env = CrowdEnv(human_num=4, max_humans=6)
+    obs, _ = env.reset(seed=3)
+    for spec in (FeatureSpec(), FeatureSpec(cell_count=6, cell_size=0.5, channels=("mean_vy", "occupancy"))):
+        for _ in range(4):
+            nxt, _, _ = env.lookahead()
+            general = observation_features({k: torch.as_tensor(v) for k, v in nxt.items()}, spec,
+                                           drop_absent=True).compact()
+            shared = shared_humans_features(nxt["ego"], nxt["humans"][0], nxt["mask"][0], spec)
+            for k, v in general.to_dict().items():
+                assert shared.to_dict()[k].shape == v.shape and torch.allclose(
+                    shared.to_dict()[k].float(), v.float(), atol=1e-5), k
+            env.step(17)

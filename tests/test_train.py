@@ -13,7 +13,7 @@ from attention_rl.scorer import random_scorer
 from predictor.model import ModelConfig
 from predictor.train import TrainConfig, TrainingDivergedError, evaluate, load_checkpoint, train
 
-torch.set_num_threads(2)
+torch.set_num_threads(1)  # tiny tensors: a second thread only adds contention on a shared machine
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +29,7 @@ def scorer():
 
 
 def _cfg(tmp_path, **kw) -> TrainConfig:
-    base = dict(epochs=2, batch_windows=4, seed=3, attention_cache_dir=str(tmp_path / "cache"), eval_batch_windows=8)
+    base = dict(epochs=2, batch_windows=4, seed=3, num_threads=1, attention_cache_dir=str(tmp_path / "cache"), eval_batch_windows=8)
     base.update(kw)
     return TrainConfig(**base)
 

@@ -1,7 +1,6 @@
 # @package _global_
-# Minutes on 2 cores: one fold, two epochs, fewer sampled rollouts.
+# Minutes on 2 cores: one fold (ETH), two epochs, two trajectory plots.
 train:
   epochs: 2
-  batch_windows: 128
 eval:
   trajectory_plots: 2

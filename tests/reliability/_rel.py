@@ -1,0 +1,106 @@
+"""Helpers of the reliability suite: hypothesis settings and the subprocess runner."""
+
+from __future__ import annotations
+
+from hypothesis import HealthCheck, settings
+
+# No per-example deadline (a loaded 2-core machine makes timings noisy); examples write small files
+# and call pandas/torch, so counts are chosen per test to keep the whole suite well under 4 minutes.
+BASE = settings(deadline=None, print_blob=True,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                       HealthCheck.function_scoped_fixture])
+
+
+def examples(n: int) -> settings:
+    return settings(BASE, max_examples=n)
+
+
+# ----------------------------------------------------------------------------------------------
+# Hydra configs composed in-process (fast: no subprocess, no run directory)
+# ----------------------------------------------------------------------------------------------
+def compose(config_name: str, overrides: list[str]):
+    """The job config ``python -m pipelines.<stage> <overrides>`` would see, with ${hydra:...} resolvable."""
+    from pathlib import Path
+
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.hydra_config import HydraConfig
+
+    conf = Path(__file__).resolve().parents[2] / "conf"
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        cfg = hydra_compose(config_name=config_name, overrides=overrides, return_hydra_config=True)
+    HydraConfig.instance().set_config(cfg)
+    return cfg
+
+
+# ----------------------------------------------------------------------------------------------
+# small stage 2 data without files
+# ----------------------------------------------------------------------------------------------
+def tiny_windows(sizes: list[int], seed: int = 0, seq_len: int = 20):
+    """Windows of pedestrians walking straight with jitter (stage 2 checkpoints and training faults)."""
+    import numpy as np
+
+    from predictor.data import WindowSet
+
+    rng = np.random.default_rng(seed)
+    sizes_a = np.asarray(sizes, dtype=np.int64)
+    n = int(sizes_a.sum())
+    start = rng.uniform(0.0, 4.0, size=(n, 1, 2))
+    angle = rng.uniform(-np.pi, np.pi, size=(n, 1))
+    vel = np.stack((np.cos(angle), np.sin(angle)), axis=-1) * 1.2
+    t = np.arange(seq_len)[None, :, None] * 0.4
+    pos = start + vel * t + rng.normal(0.0, 0.02, size=(n, seq_len, 2))
+    return WindowSet(positions=pos.astype(np.float32), window_index=np.repeat(np.arange(sizes_a.size), sizes_a),
+                     window_start=np.concatenate([[0], np.cumsum(sizes_a)]).astype(np.int64),
+                     file_stem=np.array(["tiny"] * sizes_a.size), frame_ids=np.arange(sizes_a.size) * 10,
+                     ped_ids=np.arange(n, dtype=np.int64), report={}, obs_len=8, pred_len=seq_len - 8, dt=0.4)
+
+
+# ----------------------------------------------------------------------------------------------
+# pipeline runs in subprocesses (kill / resume / determinism)
+# ----------------------------------------------------------------------------------------------
+class PipelineRun:
+    """``python -m pipelines.<module> <overrides> hydra.run.dir=<run_dir>`` in the background."""
+
+    def __init__(self, module: str, overrides: list[str], run_dir, name: str) -> None:
+        from pathlib import Path
+
+        self.module, self.overrides, self.run_dir, self.name = module, list(overrides), Path(run_dir), name
+        self.proc = None
+        self.logs: list = []
+
+    def start(self, extra: list[str] = ()) -> "PipelineRun":
+        import os
+        import subprocess
+        import sys
+        from pathlib import Path
+
+        repo = Path(__file__).resolve().parents[2]
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        log = self.run_dir.parent / f"{self.name}.{len(self.logs)}.log"
+        self.logs.append(log)
+        env = {**os.environ, "HYDRA_FULL_ERROR": "1", "PYTHONHASHSEED": "0", "TQDM_DISABLE": "1"}
+        with open(log, "w") as handle:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", f"pipelines.{self.module}", *self.overrides, *extra,
+                 f"hydra.run.dir={self.run_dir}"], cwd=repo, env=env, stdout=handle, stderr=subprocess.STDOUT)
+        return self
+
+    def running(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def tail(self, lines: int = 40) -> str:
+        text = "\n".join(f"--- {p.name}\n" + p.read_text(errors="replace") for p in self.logs if p.exists())
+        return "\n".join(text.splitlines()[-lines:])
+
+    def wait(self, timeout: float) -> None:
+        import subprocess
+
+        try:
+            self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            raise AssertionError(f"{self.name} did not finish in {timeout:.0f} s:\n{self.tail()}") from None
+        assert self.proc.returncode == 0, f"{self.name} exited with {self.proc.returncode}:\n{self.tail()}"

@@ -1,0 +1,342 @@
+"""Artifacts (scorer, stage 2 checkpoints, stage 1 checkpoints): every broken file is refused with a
+message naming the file and what is wrong; a file carrying code is refused and the code never runs."""
+
+from __future__ import annotations
+
+import os
+import pickle
+from pathlib import Path
+
+import pytest
+import torch
+from hypothesis import given
+from hypothesis import strategies as st
+
+from _rel import compose, examples, tiny_windows
+from attention_rl.features import FeatureSpec
+from attention_rl.networks import ValueNetwork
+from attention_rl.rl import RLConfig, RLTrainer
+from attention_rl.scorer import FORMAT_VERSION, ScorerFormatError, atomic_torch_save, export_scorer, load_scorer
+from crowdenv.env import CrowdEnv
+from pipelines import stage1_rl
+from pipelines.config import ResumeError
+from predictor.model import ModelConfig
+from predictor.train import CHECKPOINT_VERSION, CheckpointError, TrainConfig, load_checkpoint, train
+
+SMALL = dict(mlp1_dims=(16, 16), mlp2_dims=(16, 8), attention_dims=(16, 1), mlp3_dims=(16, 1))
+
+
+class CarriesCode:
+    """Unpickling this runs a shell command (what a malicious artifact would do)."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def assert_refused_code(load, path: Path, marker: Path, error: type[Exception]) -> None:
+    with pytest.raises(error) as info:
+        load(path)
+    assert str(path) in str(info.value) and "refused" in str(info.value), str(info.value)
+    assert "system" in str(info.value), "the message should name the refused global"
+    assert not marker.exists(), "the code in the file ran"
+
+
+def corrupt_copies(raw: bytes, cut: float, flip: float) -> tuple[bytes, bytes]:
+    """A truncated copy and one with a single byte flipped."""
+    n = int(cut * len(raw))
+    i = int(flip * len(raw))
+    flipped = bytearray(raw)
+    flipped[i] ^= 0xFF
+    return raw[:n], bytes(flipped)
+
+
+# ----------------------------------------------------------------------------------------------
+# the scorer
+# ----------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def scorer_file(tmp_path_factory):
+    torch.manual_seed(0)
+    net = ValueNetwork(FeatureSpec(), **SMALL)
+    path = tmp_path_factory.mktemp("scorer") / "scorer.pt"
+    export_scorer(net, path, {"note": "reliability"})
+    return path, net
+
+
+@examples(25)
+@given(cut=st.floats(0, 1, exclude_max=True), flip=st.floats(0, 1, exclude_max=True))
+def test_truncated_or_flipped_scorer_is_refused_or_identical(scorer_file, scratch, cut, flip):
+    path, net = scorer_file
+    truncated, flipped = corrupt_copies(path.read_bytes(), cut, flip)
+    bad = scratch("scorer.pt")
+    bad.write_bytes(truncated)
+    with pytest.raises(ScorerFormatError) as info:
+        load_scorer(bad)
+    assert str(bad) in str(info.value)
+    bad.write_bytes(flipped)
+    try:
+        loaded = load_scorer(bad)
+    except ScorerFormatError as error:
+        assert str(bad) in str(error)
+    else:  # the flip hit padding: then the weights must be exactly the exported ones
+        for key, value in net.scorer.state_dict().items():
+            assert torch.equal(loaded.scorer.state_dict()[key], value), key
+
+
+def test_scorer_with_another_format_version(scorer_file, tmp_path):
+    path, _ = scorer_file
+    payload = torch.load(path, weights_only=True)
+    payload["format_version"] = FORMAT_VERSION + 1
+    torch.save(payload, tmp_path / "v2.pt")
+    with pytest.raises(ScorerFormatError, match=rf"format_version differs: file has {FORMAT_VERSION + 1}"):
+        load_scorer(tmp_path / "v2.pt")
+
+
+@pytest.mark.parametrize("field, value", [("cell_count", 6), ("cell_size", 0.5), ("default_radius", 0.25),
+                                          ("channels", ("occupancy",)), ("speed_eps", 0.1)])
+def test_scorer_whose_feature_spec_differs(scorer_file, field, value):
+    path, _ = scorer_file
+    expected = FeatureSpec(**{field: value})
+    with pytest.raises(ScorerFormatError) as info:
+        load_scorer(path, expected_spec=expected)
+    assert str(path) in str(info.value) and f"feature_spec.{field} differs" in str(info.value)
+
+
+def test_scorer_carrying_code_is_refused(scorer_file, tmp_path):
+    path, _ = scorer_file
+    payload = torch.load(path, weights_only=True)
+    marker = tmp_path / "ran"
+    payload["provenance"] = {"evil": CarriesCode(marker)}
+    torch.save(payload, tmp_path / "evil.pt")
+    assert_refused_code(load_scorer, tmp_path / "evil.pt", marker, ScorerFormatError)
+
+
+@pytest.mark.parametrize("payload, words", [([1, 2], "expected a dict"), ({"format_version": 1}, "missing fields")])
+def test_scorer_that_is_not_a_scorer(tmp_path, payload, words):
+    torch.save(payload, tmp_path / "x.pt")
+    with pytest.raises(ScorerFormatError, match=words):
+        load_scorer(tmp_path / "x.pt")
+
+
+def test_scorer_missing_file_is_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nothing.pt"):
+        load_scorer(tmp_path / "nothing.pt")
+
+
+# ----------------------------------------------------------------------------------------------
+# stage 2 checkpoints
+# ----------------------------------------------------------------------------------------------
+TINY_MODEL = ModelConfig(fusion="none", embedding_dim=4, hidden_dim=8)
+
+
+def tiny_train_config(run_dir: Path, epochs: int = 1) -> TrainConfig:
+    return TrainConfig(epochs=epochs, batch_windows=4, num_threads=1, attention_cache_dir=None,
+                       checkpoint_dir=str(run_dir / "checkpoints"), eval_batch_windows=8)
+
+
+@pytest.fixture(scope="module")
+def stage2_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("stage2")
+    train(TINY_MODEL, tiny_train_config(run_dir), tiny_windows([3, 2, 4, 2]), tiny_windows([2, 3], seed=1), None,
+          run_dir)
+    return run_dir
+
+
+@examples(25)
+@given(cut=st.floats(0, 1, exclude_max=True), flip=st.floats(0, 1, exclude_max=True))
+def test_truncated_or_flipped_checkpoint_is_refused_or_identical(stage2_run, scratch, cut, flip):
+    good = stage2_run / "checkpoints" / "last.pt"
+    model, _ = load_checkpoint(good)
+    truncated, flipped = corrupt_copies(good.read_bytes(), cut, flip)
+    bad = scratch("last.pt")
+    bad.write_bytes(truncated)
+    with pytest.raises(CheckpointError) as info:
+        load_checkpoint(bad)
+    assert str(bad) in str(info.value)
+    bad.write_bytes(flipped)
+    try:
+        loaded, _ = load_checkpoint(bad)
+    except CheckpointError as error:
+        assert str(bad) in str(error)
+    else:
+        for key, value in model.state_dict().items():
+            assert torch.equal(loaded.state_dict()[key], value), key
+
+
+def test_resume_from_a_truncated_checkpoint_names_it(stage2_run, tmp_path):
+    run_dir = tmp_path / "run"
+    (run_dir / "checkpoints").mkdir(parents=True)
+    last = run_dir / "checkpoints" / "last.pt"
+    last.write_bytes((stage2_run / "checkpoints" / "last.pt").read_bytes()[:500])
+    with pytest.raises(CheckpointError, match=str(last)):
+        train(TINY_MODEL, tiny_train_config(run_dir, epochs=2), tiny_windows([3, 2]), tiny_windows([2]), None,
+              run_dir, resume=True)
+
+
+def checkpoint_dict(stage2_run) -> dict:
+    return torch.load(stage2_run / "checkpoints" / "last.pt", weights_only=True)
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda c: c.update(format_version=CHECKPOINT_VERSION + 1), "format_version differs: file has 2"),
+    (lambda c: c.pop("model"), "missing fields ['model']"),
+    (lambda c: c["model_config"].update(hidden_dim=16), "do not fit its model_config"),
+    (lambda c: c["model_config"].update(fusion="magic"), "bad model_config"),
+])
+def test_checkpoint_with_wrong_contents(stage2_run, tmp_path, edit, words):
+    ckpt = checkpoint_dict(stage2_run)
+    edit(ckpt)
+    torch.save(ckpt, tmp_path / "bad.pt")
+    with pytest.raises(CheckpointError) as info:
+        load_checkpoint(tmp_path / "bad.pt")
+    assert str(tmp_path / "bad.pt") in str(info.value) and words in str(info.value), str(info.value)
+
+
+def test_checkpoint_carrying_code_is_refused(stage2_run, tmp_path):
+    ckpt = checkpoint_dict(stage2_run)
+    marker = tmp_path / "ran"
+    ckpt["history"] = [CarriesCode(marker)]
+    torch.save(ckpt, tmp_path / "evil.pt")
+    assert_refused_code(load_checkpoint, tmp_path / "evil.pt", marker, CheckpointError)
+
+
+def test_checkpoint_pickled_without_torch_zip_is_refused(tmp_path):
+    (tmp_path / "raw.pt").write_bytes(pickle.dumps({"format_version": 1}))
+    with pytest.raises(CheckpointError, match="not a complete stage 2 checkpoint"):
+        load_checkpoint(tmp_path / "raw.pt")
+
+
+# ----------------------------------------------------------------------------------------------
+# stage 1 checkpoints (RLTrainer state, as the pipeline writes and resumes it)
+# ----------------------------------------------------------------------------------------------
+STAGE1_TINY = ["preset=quick", "env.human_num=2", "env.max_humans=3", "env.time_limit=3.0",
+               "algo.rl.capacity=400", "algo.rl.batch_size=8", "algo.rl.batches_per_episode=1",
+               "network.mlp1_dims=[16,16]", "network.mlp2_dims=[16,8]", "network.attention_dims=[16,1]",
+               "network.mlp3_dims=[16,1]"]
+
+
+@pytest.fixture(scope="module")
+def stage1_checkpoint(tmp_path_factory):
+    settings = stage1_rl.settings_from_config(compose("stage1", STAGE1_TINY))
+    torch.manual_seed(0)
+    net = stage1_rl.make_network(settings)
+    trainer = RLTrainer(stage1_rl.make_env(settings), net, settings.rl)
+    trainer.train_episode()
+    path = tmp_path_factory.mktemp("stage1") / "rl.pt"
+    atomic_torch_save(trainer.state_dict() | stage1_rl.checkpoint_header(settings, net) | {"validations": []},
+                      path)
+    return settings, path
+
+
+RL_KEYS = ("net", "target_net", "optimizer", "episode", "rng", "memory", "history")
+
+
+def resume_state(settings, path):
+    return stage1_rl.load_resume_state(path, settings, stage1_rl.make_network(settings), RL_KEYS)
+
+
+def test_stage1_checkpoint_round_trip(stage1_checkpoint):
+    settings, path = stage1_checkpoint
+    state = resume_state(settings, path)
+    trainer = RLTrainer(stage1_rl.make_env(settings), stage1_rl.make_network(settings), settings.rl)
+    trainer.load_state_dict(state)
+    assert trainer.episode == 1 and len(trainer.history) == 1
+
+
+@examples(15)
+@given(cut=st.floats(0, 1, exclude_max=True))
+def test_truncated_stage1_checkpoint_is_refused(stage1_checkpoint, scratch, cut):
+    settings, path = stage1_checkpoint
+    raw = path.read_bytes()
+    bad = scratch("rl.pt")
+    bad.write_bytes(raw[: int(cut * len(raw))])
+    with pytest.raises(ResumeError) as info:
+        resume_state(settings, bad)
+    assert str(bad) in str(info.value)
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda s: s.update(format_version=2), "format_version differs: file has 2, expected 1"),
+    (lambda s: s["feature_spec"].update(cell_size=2.0), "feature_spec.cell_size differs: file has 2.0"),
+    (lambda s: s["net_sizes"].update(mlp3_dims=[32, 1]), "net_sizes.mlp3_dims differs"),
+    (lambda s: s.update(seed=5), "seed differs: file has 5, this run has 0"),
+    (lambda s: s.pop("format_version"), "missing fields ['format_version']"),
+    (lambda s: s.pop("memory"), "missing fields ['memory']"),
+])
+def test_stage1_checkpoint_that_does_not_fit_this_run(stage1_checkpoint, tmp_path, edit, words):
+    settings, path = stage1_checkpoint
+    state = torch.load(path, weights_only=True)
+    edit(state)
+    torch.save(state, tmp_path / "rl.pt")
+    with pytest.raises(ResumeError) as info:
+        resume_state(settings, tmp_path / "rl.pt")
+    assert str(tmp_path / "rl.pt") in str(info.value) and words in str(info.value), str(info.value)
+
+
+def test_stage1_checkpoint_whose_memory_does_not_fit(stage1_checkpoint, tmp_path):
+    settings, path = stage1_checkpoint
+    state = torch.load(path, weights_only=True)
+    state["memory"]["capacity"] = 999
+    torch.save(state, tmp_path / "rl.pt")
+    checked = resume_state(settings, tmp_path / "rl.pt")
+    trainer = RLTrainer(stage1_rl.make_env(settings), stage1_rl.make_network(settings), settings.rl)
+    with pytest.raises(ResumeError, match="cannot restore the RL trainer.*capacity 999"):
+        stage1_rl.restore(tmp_path / "rl.pt", "the RL trainer", lambda: trainer.load_state_dict(checked))
+
+
+def test_stage1_checkpoint_carrying_code_is_refused(stage1_checkpoint, tmp_path):
+    settings, path = stage1_checkpoint
+    state = torch.load(path, weights_only=True)
+    marker = tmp_path / "ran"
+    state["history"] = [CarriesCode(marker)]
+    torch.save(state, tmp_path / "evil.pt")
+    assert_refused_code(lambda p: resume_state(settings, p), tmp_path / "evil.pt", marker, ResumeError)
+
+
+def _direct_trainer(tmp_path):
+    env = CrowdEnv(human_num=2, max_humans=3, time_limit=3.0)
+    torch.manual_seed(0)
+    trainer = RLTrainer(env, ValueNetwork(**SMALL), RLConfig(episodes=1, batches_per_episode=1, batch_size=8,
+                                                            capacity=400))
+    trainer.train_episode()
+    trainer.checkpoint(tmp_path / "rl.pt")
+    return trainer
+
+
+def test_rltrainer_resume_names_a_truncated_file(tmp_path):
+    trainer = _direct_trainer(tmp_path)
+    (tmp_path / "cut.pt").write_bytes((tmp_path / "rl.pt").read_bytes()[:1000])
+    with pytest.raises(ValueError, match="cut.pt"):
+        trainer.resume(tmp_path / "cut.pt")
+
+
+def test_rltrainer_resume_refuses_another_format_version(tmp_path):
+    trainer = _direct_trainer(tmp_path)
+    state = torch.load(tmp_path / "rl.pt", weights_only=True)
+    state["format_version"] = 99
+    torch.save(state, tmp_path / "v99.pt")
+    with pytest.raises(ValueError, match="format_version"):
+        trainer.resume(tmp_path / "v99.pt")
+
+
+def test_rltrainer_resume_refuses_code(tmp_path):
+    """weights_only=True already protects RLTrainer.resume from code (message is torch's own)."""
+    trainer = _direct_trainer(tmp_path)
+    state = torch.load(tmp_path / "rl.pt", weights_only=True)
+    marker = tmp_path / "ran"
+    state["history"] = [CarriesCode(marker)]
+    torch.save(state, tmp_path / "evil.pt")
+    with pytest.raises(ValueError, match="carries objects other than tensors"):
+        trainer.resume(tmp_path / "evil.pt")
+    assert not marker.exists()
+
+
+def test_rltrainer_resume_with_other_network_sizes_names_the_tensor(tmp_path):
+    _direct_trainer(tmp_path)
+    other = RLTrainer(CrowdEnv(human_num=2, max_humans=3, time_limit=3.0),
+                      ValueNetwork(**(SMALL | {"mlp3_dims": (32, 1)})),
+                      RLConfig(episodes=1, batch_size=8, capacity=400))
+    with pytest.raises(ValueError, match="net_sizes"):
+        other.resume(tmp_path / "rl.pt")
