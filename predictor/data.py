@@ -167,8 +167,15 @@ def _bad_value_message(text: str, column: str, value: float) -> str:
     return f"non-numeric value {text!r} in column {column!r}" + (_COMMA_HINT if "," in text else "")
 
 
-def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None) -> pd.DataFrame:
+def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None,
+                         delimiter: str | None = None) -> pd.DataFrame:
     """Read a ``frame ped x y`` file (tab or whitespace separated, no header) and validate it.
+
+    ``delimiter`` (for your own recordings; ETH/UCY needs none): None = runs of whitespace (tabs or
+    spaces) and no header, the ETH/UCY format; ``"auto"`` = comma if the first data line has one,
+    else whitespace; ``"tab"``, ``"space"``, ``"whitespace"`` = whitespace; ``"comma"`` = ``,``; any
+    other single character is used as it is. With a delimiter given, a first line that names the
+    columns (``frame,ped,x,y``, any case) is a header and skipped.
 
     Returns columns frame (int64), ped (int64), x, y (float64) sorted by (frame, ped), plus the
     column ``row`` (1-based line number in the file, for messages). ``df.attrs`` holds
@@ -182,7 +189,17 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None)
     except UnicodeDecodeError as exc:
         raise DataFileError(f"{path}: not a UTF-8 text file ({exc})") from exc
     lines = pd.Series(text.splitlines(), dtype=object)
-    parts = lines.str.split()
+    sep = _separator(lines, delimiter)
+    if sep is None:
+        parts = lines.str.split()
+    else:  # explicit separator: fields are stripped, a line of only spaces is blank
+        parts = lines.map(lambda line: [f.strip() for f in line.split(sep)] if line.strip() else [])
+    header_lines = 0
+    if delimiter is not None:
+        first = next((k for k in range(len(parts)) if len(parts.iloc[k])), None)
+        if first is not None and [f.lower() for f in parts.iloc[first]] == list(_COLUMNS):
+            parts.iloc[first] = []  # kept as a blank line so row numbers stay the file's line numbers
+            header_lines = 1
     n_fields = parts.str.len().to_numpy() if len(lines) else np.zeros(0, dtype=int)
     blank = n_fields == 0
     wrong = np.flatnonzero(~blank & (n_fields != len(_COLUMNS)))
@@ -254,9 +271,32 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None)
         logger.info("%s: %d rows out of frame order; sorted by frame", path, out_of_order)
     df.attrs["frame_step"] = step
     df.attrs["frame_origin"] = origin
-    df.attrs["report"] = {"rows": int(len(df)), "blank_lines": int(blank.sum()),
+    df.attrs["report"] = {"rows": int(len(df)), "blank_lines": int(blank.sum()) - header_lines,
                           "rows_out_of_order": out_of_order, "frame_step": step}
+    if delimiter is not None:
+        df.attrs["report"].update({"delimiter": "whitespace" if sep is None else sep,
+                                   "header_lines": header_lines})
     return df
+
+
+DELIMITER_NAMES: dict[str, str | None] = {"tab": None, "space": None, "whitespace": None, "comma": ","}
+
+
+def _separator(lines: pd.Series, delimiter: str | None) -> str | None:
+    """The field separator for ``read_trajectory_file`` (None = runs of whitespace)."""
+    if delimiter is None:
+        return None
+    if delimiter == "auto":
+        first = next((line for line in lines if line.strip()), "")
+        return "," if "," in first else None
+    if delimiter in DELIMITER_NAMES:
+        return DELIMITER_NAMES[delimiter]
+    if delimiter in ("\t", " "):
+        return None
+    if len(delimiter) != 1 or delimiter.isalnum() or delimiter in ".-+":
+        raise ValueError(f"data.delimiter={delimiter!r} must be auto, tab, space, whitespace, comma or a "
+                         f"single separator character")
+    return delimiter
 
 
 def _check_step_constant(path: Path, df: pd.DataFrame, step: int) -> None:
@@ -556,6 +596,21 @@ def load_files(paths: Sequence[str | os.PathLike], config: DataConfig | None = N
                 len(files), totals["windows"], totals["trajectories"], totals["tracks_too_short"],
                 totals["tracks_split_at_gaps"], report["load_seconds"])
     return _assemble([p.stem for p in paths], parts, config, report)
+
+
+def windows_from_tables(tables: dict[str, pd.DataFrame], config: DataConfig | None = None) -> WindowSet:
+    """Windows of tables already read and transformed (e.g. mapped to meters or resampled), keyed by
+    file stem, under the same window rule and report as :func:`load_files` (no cache). Each table has
+    columns frame (int), ped (int), x, y and ``attrs`` ``frame_step``, ``frame_origin`` and ``report``,
+    as :func:`read_trajectory_file` returns them."""
+    config = config or DataConfig()
+    if not tables:
+        raise ValueError("windows_from_tables needs at least one table")
+    stems = list(tables)
+    parts = [_windows_from_table(tables[stem], config) for stem in stems]
+    files = {stem: dict(part.report) for stem, part in zip(stems, parts)}
+    totals = {k: int(sum(f.get(k, 0) for f in files.values())) for k in _TOTAL_KEYS}
+    return _assemble(stems, parts, config, {"files": files, "totals": totals})
 
 
 def load_split(config: DataConfig, split: str) -> WindowSet:

@@ -1,0 +1,21 @@
+# Evaluate a trained stage 2 checkpoint on your own files (or an ETH/UCY fold with data=eth_ucy).
+# python -m pipelines.evaluate checkpoint=PATH data=files data.dir=DIR
+defaults:
+  - _self_
+  - data: files
+
+checkpoint: null       # null = predictor/assets/all_scenes.pt (the shipped model, once it ships)
+seed: 0                # draws of the best-of-N sampled rollouts
+scorer:
+  path: null           # null = attention_rl/assets/scorer.pt; must be the scorer the checkpoint was trained with
+  check_fingerprint: true   # refuse a scorer whose weights differ from the checkpoint's record
+eval:
+  n_samples: 20        # best-of-N sampled rollouts (second, labelled column)
+  batch_windows: 256
+  max_pairs: 400000
+  device: cpu
+  num_threads: 2
+
+hydra:
+  run:
+    dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}

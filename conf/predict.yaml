@@ -1,0 +1,20 @@
+# Predict the next 12 positions of every pedestrian of a file (with the model's Gaussian and attention).
+# python -m pipelines.predict checkpoint=PATH input=FILE output=FILE.csv [sliding=true] [plot=true]
+defaults:
+  - _self_
+  - data: files        # reading options: data.delimiter, data.homography, data.frame_step, data.resample_dt
+
+checkpoint: null       # null = predictor/assets/all_scenes.pt (the shipped model, once it ships)
+input: null            # the trajectory file (required)
+output: null           # predictions CSV; null = <input stem>_predictions.csv beside the input
+sliding: false         # false: predict at the input's last frame; true: at every frame
+plot: false            # a PNG of the last predicted scene beside the output (<output stem>.png)
+device: cpu
+num_threads: 2
+scorer:
+  path: null           # null = attention_rl/assets/scorer.pt; must be the scorer the checkpoint was trained with
+  check_fingerprint: true
+
+hydra:
+  run:
+    dir: outputs/predict/${now:%Y-%m-%d_%H-%M-%S}

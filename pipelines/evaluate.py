@@ -1,0 +1,116 @@
+"""Evaluate a trained stage 2 checkpoint on your own trajectory files (or an ETH/UCY fold's test split).
+
+``python -m pipelines.evaluate checkpoint=PATH data=files data.dir=DIR [scorer.path=...]
+[data.delimiter=comma] [data.frame_step=12] [data.frame_dt=1/30 data.resample_dt=0.4] [data.homography=H.txt]``
+
+Writes ``metrics.json`` with stage 2's schema (``fold, model, fusion, seed, ade, fde, ade_best_of_20,
+fde_best_of_20, n_windows, n_trajectories, per_file, baselines``) and ``data_report.json`` (every file's
+rows, tracks split, too short, windows) to the run directory. ``fold`` is the data folder's name for
+``data=files``. The constant-velocity and linear baselines are scored on exactly the same windows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from pipelines.config import ConfigError, build, code_revision, require_int, seed_everything, set_threads
+from pipelines.stage2_predict import baseline_metrics, json_ready
+from predictor.data import DataConfig, WindowSet, load_split, resolve_data_root
+from predictor.own_data import FilesConfig, load_dir
+
+log = logging.getLogger("evaluate")
+
+DATA_KINDS = ("files", "eth_ucy")
+
+
+def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str]:
+    """The windows to score, their fold label and the data kind."""
+    kind = cfg.data.get("name")
+    if kind not in DATA_KINDS:
+        raise ConfigError(f"data.name must be one of {list(DATA_KINDS)}, got {kind!r}")
+    if kind == "files":
+        files = build(FilesConfig, cfg.data, "data", ignore=("name",))
+        try:
+            windows = load_dir(files)
+        except (FileNotFoundError, ValueError) as error:
+            raise ConfigError(str(error)) from error
+        return windows, Path(files.dir).expanduser().resolve().name, kind
+    data = build(DataConfig, cfg.data, "data", ignore=("name",))
+    try:
+        data = dataclasses.replace(data, root=str(resolve_data_root(data.root)))
+    except FileNotFoundError as error:
+        raise ConfigError(f"data.root: {error}") from error
+    return load_split(data, "test"), data.fold, kind
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
+    """Score the checkpoint on the configured data; returns what metrics.json holds."""
+    from predictor.api import resolve_checkpoint, scorer_for
+    from predictor.train import evaluate, load_checkpoint
+
+    started = time.perf_counter()
+    seed_everything(cfg.seed)
+    require_int({"n_samples": cfg.eval.n_samples, "batch_windows": cfg.eval.batch_windows,
+                 "max_pairs": cfg.eval.max_pairs}, "eval")
+    set_threads(cfg.eval.num_threads)
+    try:
+        checkpoint_path = resolve_checkpoint(cfg.checkpoint)
+    except FileNotFoundError as error:
+        raise ConfigError(str(error)) from error
+    model, checkpoint = load_checkpoint(checkpoint_path, cfg.eval.device)
+    try:
+        scorer = scorer_for(checkpoint, model, cfg.scorer.path, bool(cfg.scorer.check_fingerprint),
+                            source=str(checkpoint_path))
+    except FileNotFoundError as error:
+        raise ConfigError(f"scorer.path: {error}") from error
+    windows, fold, kind = load_windows(cfg)
+    (run_dir / "data_report.json").write_text(json.dumps(json_ready(windows.report), indent=2, default=str))
+    if len(windows) == 0:
+        raise ConfigError(f"no evaluation window in the data ({kind}): a window needs "
+                          f"{windows.obs_len + windows.pred_len} consecutive frames of at least "
+                          f"{cfg.data.get('min_peds', 2)} pedestrians; see {run_dir / 'data_report.json'}")
+    n = int(cfg.eval.n_samples)
+    result = evaluate(model, windows, scorer, n_samples=n, seed=int(cfg.seed),
+                      batch_windows=int(cfg.eval.batch_windows), max_pairs=int(cfg.eval.max_pairs),
+                      device=cfg.eval.device)
+    base = baseline_metrics(windows)
+    record: dict[str, Any] = {
+        "fold": fold, "data": kind, "model": "social_lstm", "fusion": model.config.fusion, "seed": int(cfg.seed),
+        "ade": result["ade"], "fde": result["fde"],
+        "ade_best_of_20": result.get(f"ade_best_of_{n}") if n == 20 else None,
+        "fde_best_of_20": result.get(f"fde_best_of_{n}") if n == 20 else None,
+        f"ade_best_of_{n}": result.get(f"ade_best_of_{n}"), f"fde_best_of_{n}": result.get(f"fde_best_of_{n}"),
+        "n_windows": result["n_windows"], "n_trajectories": result["n_trajectories"],
+        "per_file": result["per_file"], "baselines": base,
+        "checkpoint": str(checkpoint_path), "checkpoint_epoch": checkpoint.get("epoch"),
+        "scorer": None if scorer is None else str(cfg.scorer.path or "attention_rl/assets/scorer.pt"),
+        "scorer_fingerprint": checkpoint.get("scorer_fingerprint"),
+        "data_dir": str(cfg.data.get("dir")) if kind == "files" else None,
+        "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
+        "config": OmegaConf.to_container(cfg, resolve=True),
+    }
+    (run_dir / "metrics.json").write_text(json.dumps(json_ready(record), indent=2, default=str))
+    log.info("%s on %s (%d windows, %d trajectories): ADE %.3f m, FDE %.3f m (constant velocity %.3f / %.3f, "
+             "linear %.3f / %.3f); written to %s", checkpoint_path, fold, record["n_windows"],
+             record["n_trajectories"], record["ade"], record["fde"], base["constant_velocity"]["ade"],
+             base["constant_velocity"]["fde"], base["linear"]["ade"], base["linear"]["fde"], run_dir / "metrics.json")
+    return record
+
+
+@hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
+def main(cfg: DictConfig) -> float:
+    record = run(cfg, Path(HydraConfig.get().runtime.output_dir))
+    return float(record["ade"])
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,259 @@
+"""Predict with a trained stage 2 model on your own trajectories (DataFrame or file).
+
+```python
+from predictor.api import Predictor
+predictor = Predictor.load("outputs/stage2/<run>/checkpoints/best.pt")   # scorer_path=None: the shipped one
+table = predictor.predict(df)            # df: columns frame, ped, x, y (meters, one frame every 0.4 s)
+table = predictor.predict_file("scene.txt")
+```
+
+A **scene** is the set of pedestrians present in all ``obs_len`` (8) frames ending at one frame; they are
+predicted together (social grid and attention among them), a pedestrian alone too. By default the scene
+ends at the last frame of the input; ``sliding=True`` predicts at every frame. Nothing but the observed
+frames is needed.
+
+Output columns ``frame, ped, step, x, y, sigma_x, sigma_y, rho``: ``frame`` is the last observed frame
+(where the prediction starts), ``step`` k = 1..pred_len is k * dt seconds later, (x, y) is the
+deterministic rollout (the Gaussian's mean fed back, :func:`predictor.rollout.rollout`), and sigma_x,
+sigma_y, rho are the model's bivariate Gaussian for the displacement into that step given the mean
+rollout so far: the one-step, conditional spread (it does not accumulate over the steps). Attention
+(``PredictionResult.attention``: ``frame, ped, neighbor, weight``) is the frozen scorer's weight that
+``ped`` gives ``neighbor`` at the last observed frame, as the model receives it (empty for fusion=none).
+"""
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+
+from attention_rl.scorer import FrozenScorer, load_scorer
+from predictor.model import Gaussian2D, PairIndex, SocialLSTM
+from predictor.own_data import FilesConfig, Scenes, observed_scenes, prepare_table, read_file
+from predictor.rollout import RolloutResult, rollout, scorer_fingerprint
+from predictor.train import load_checkpoint
+
+logger = logging.getLogger(__name__)
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_CHECKPOINT = REPO_ROOT / "predictor" / "assets" / "all_scenes.pt"
+DEFAULT_SCORER = REPO_ROOT / "attention_rl" / "assets" / "scorer.pt"
+PREDICTION_COLUMNS = ("frame", "ped", "step", "x", "y", "sigma_x", "sigma_y", "rho")
+ATTENTION_COLUMNS = ("frame", "ped", "neighbor", "weight")
+BATCH_SCENES = 256  # scenes per rollout call (memory bound in sliding mode)
+MAX_PAIRS = 400_000  # padded (target, neighbour) slots per rollout call, as predictor.train's evaluation
+SHORT_TRACKS_LOGGED = 20  # the log names this many too-short tracks; the report lists them all
+
+
+class ScorerMismatchError(ValueError):
+    """The scorer given is not the one the checkpoint was trained with."""
+
+
+def resolve_checkpoint(path: str | os.PathLike | None) -> Path:
+    """The checkpoint file (default: the shipped ``predictor/assets/all_scenes.pt``) or a clear error."""
+    chosen = Path(path).expanduser() if path not in (None, "") else DEFAULT_CHECKPOINT
+    if not chosen.is_file():
+        if path in (None, ""):
+            raise FileNotFoundError(
+                f"checkpoint: the default model {DEFAULT_CHECKPOINT} does not exist yet (no trained model ships "
+                f"with this checkout); train one with `python -m pipelines.stage2_predict` and pass "
+                f"checkpoint=outputs/stage2/<run>/checkpoints/best.pt")
+        raise FileNotFoundError(f"checkpoint={str(path)!r}: no such file")
+    return chosen
+
+
+def scorer_for(checkpoint: dict[str, Any], model: SocialLSTM, scorer_path: str | os.PathLike | None = None,
+               check_fingerprint: bool = True, source: str = "checkpoint") -> FrozenScorer | None:
+    """The scorer the checkpoint needs (None for fusion=none), checked against the fingerprint it stores."""
+    fusion = model.config.fusion
+    if not model.config.uses_attention:
+        if scorer_path:
+            logger.info("%s has fusion=none: scorer.path=%s is not used", source, scorer_path)
+        return None
+    path = Path(scorer_path).expanduser() if scorer_path not in (None, "") else DEFAULT_SCORER
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{source} has fusion={fusion!r} and needs the scorer it was trained with, but there is no scorer "
+            f"file at {path}; pass scorer.path=<stage 1 run>/scorer.pt (the one used to train it)")
+    scorer = load_scorer(path)
+    want, got = checkpoint.get("scorer_fingerprint"), scorer_fingerprint(scorer)
+    if want is None:
+        logger.warning("%s records no scorer fingerprint: cannot check that %s is its scorer", source, path)
+    elif want != got:
+        message = (f"{source} was trained with the scorer of fingerprint {want[:16]}..., but {path} has "
+                   f"{got[:16]}...; pass scorer.path=<the scorer used to train it>")
+        if check_fingerprint:
+            raise ScorerMismatchError(message + " (or scorer.check_fingerprint=false to use it anyway)")
+        logger.warning("%s (used anyway: scorer.check_fingerprint=false)", message)
+    return scorer
+
+
+@torch.no_grad()
+def rollout_with_gaussians(model: SocialLSTM, observed: torch.Tensor, pairs: PairIndex,
+                           scorer: FrozenScorer | None, obs_len: int, pred_len: int,
+                           dt: float) -> tuple[RolloutResult, Gaussian2D, torch.Tensor]:
+    """The deterministic rollout and the model's Gaussian at each predicted step, (N, pred_len).
+
+    ``rollout`` returns positions and the inputs/attention it fed at every step, not the Gaussians; the
+    model is a function of exactly those, so one teacher-forced pass over them (``SocialLSTM.forward``,
+    the same ``step`` calls, eval mode) gives each step's Gaussian. Returns also the means that pass
+    implies (last input + mu), which equal ``rollout``'s predictions (tests/test_own_data.py checks it).
+    """
+    result = rollout(model, observed, pairs, scorer, obs_len, pred_len, dt)
+    frames = torch.cat([result.inputs, result.predictions[:, -1:]], dim=1)  # the last frame is never fed
+    was_training = model.training
+    model.eval()
+    try:
+        raw = model(frames, pairs, result.attention)
+    finally:
+        model.train(was_training)
+    gaussian = model.gaussian(raw[:, obs_len - 1:])
+    means = frames[:, obs_len - 1:-1] + gaussian.mu
+    return result, gaussian, means
+
+
+@dataclass
+class PredictionResult:
+    """Predictions, attention, the scenes they come from and a report of what was (not) predicted."""
+
+    predictions: pd.DataFrame  # PREDICTION_COLUMNS
+    attention: pd.DataFrame  # ATTENTION_COLUMNS
+    scenes: Scenes
+    table: pd.DataFrame  # the prepared input (meters, dt grid) the scenes were cut from
+    report: dict = field(default_factory=dict)
+
+    def write(self, output: str | os.PathLike) -> tuple[Path, Path]:
+        """``output`` (CSV of predictions) and ``<output stem>_attention.csv`` beside it."""
+        output = Path(output)
+        output.parent.mkdir(parents=True, exist_ok=True)
+        attention_path = output.with_name(f"{output.stem}_attention.csv")
+        self.predictions.to_csv(output, index=False)
+        self.attention.to_csv(attention_path, index=False)
+        return output, attention_path
+
+    def plot(self, path: str | os.PathLike, frame: int | None = None) -> Path:
+        """The scene ending at ``frame`` (default: the last one): observed tracks, predicted means with
+        1-sigma ellipses of each step's Gaussian, attention at the last observed frame as line width."""
+        from predictor.plotting import plot_scene
+
+        return plot_scene(self, Path(path), frame)
+
+
+class Predictor:
+    """A stage 2 model (and its scorer) ready to predict on tables of your own."""
+
+    def __init__(self, model: SocialLSTM, scorer: FrozenScorer | None = None, data: FilesConfig | None = None,
+                 device: str = "cpu", source: str = "model") -> None:
+        if model.config.uses_attention and scorer is None:
+            raise ValueError(f"{source}: fusion={model.config.fusion!r} needs a scorer")
+        self.model = model.to(device).eval()
+        self.scorer = scorer.to(device) if scorer is not None else None
+        self.data = data or FilesConfig()
+        self.device = device
+        self.source = source
+
+    @classmethod
+    def load(cls, checkpoint_path: str | os.PathLike | None = None, scorer_path: str | os.PathLike | None = None,
+             data: FilesConfig | None = None, device: str = "cpu", check_fingerprint: bool = True) -> "Predictor":
+        """Model from a stage 2 checkpoint (default: the shipped one) and the scorer its fusion needs
+        (default: the shipped scorer), refused if it is not the scorer the checkpoint was trained with."""
+        path = resolve_checkpoint(checkpoint_path)
+        model, checkpoint = load_checkpoint(path, device)
+        scorer = scorer_for(checkpoint, model, scorer_path, check_fingerprint, source=str(path))
+        return cls(model, scorer, data, device, source=str(path))
+
+    # ------------------------------------------------------------------------------------------
+    def predict(self, df: pd.DataFrame, sliding: bool = False) -> pd.DataFrame:
+        """Predictions (columns ``PREDICTION_COLUMNS``) for a table with columns frame, ped, x, y."""
+        return self.predict_result(df, sliding).predictions
+
+    def predict_file(self, path: str | os.PathLike, sliding: bool = False) -> pd.DataFrame:
+        """Predictions for a trajectory file, read with this predictor's data options."""
+        return self.predict_file_result(path, sliding).predictions
+
+    def predict_file_result(self, path: str | os.PathLike, sliding: bool = False) -> PredictionResult:
+        table = read_file(path, self.data)  # delimiter, homography, frame_step / resampling applied here
+        return self._predict_prepared(table, sliding, str(path))
+
+    def predict_result(self, df: pd.DataFrame, sliding: bool = False, source: str = "DataFrame") -> PredictionResult:
+        """Predictions, attention and report for a table (this predictor's data options applied)."""
+        return self._predict_prepared(prepare_table(df, self.data, source), sliding, source)
+
+    # ------------------------------------------------------------------------------------------
+    def _predict_prepared(self, table: pd.DataFrame, sliding: bool, source: str) -> PredictionResult:
+        obs_len, pred_len, dt = self.data.obs_len, self.data.pred_len, self.data.step_seconds
+        scenes = observed_scenes(table, obs_len, sliding)
+        report = dict(scenes.report)
+        _log_coverage(source, report)
+        n, s = scenes.ped_ids.size, scenes.sizes.size
+        xy = np.zeros((n, pred_len, 2), dtype=np.float32)
+        sig = np.zeros((n, pred_len, 2), dtype=np.float32)
+        rho = np.zeros((n, pred_len), dtype=np.float32)
+        att_parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        starts = scenes.starts
+        for a, b in _chunks(scenes.sizes):
+            rows = np.arange(starts[a], starts[b])
+            pairs = PairIndex.from_sizes(scenes.sizes[a:b]).to(self.device)
+            obs = torch.from_numpy(scenes.positions[rows]).to(self.device)
+            result, gaussian, _ = rollout_with_gaussians(self.model, obs, pairs, self.scorer, obs_len, pred_len, dt)
+            xy[rows] = result.predictions.cpu().numpy()
+            sig[rows] = gaussian.sigma.cpu().numpy()
+            rho[rows] = gaussian.rho.cpu().numpy()
+            if result.attention is not None:
+                i, j = pairs.i.cpu().numpy() + starts[a], pairs.j.cpu().numpy() + starts[a]
+                att_parts.append((i, j, result.attention[obs_len - 1].cpu().numpy()))
+        scene_of_row = np.repeat(np.arange(s), scenes.sizes)
+        frame = scenes.end_frames[scene_of_row]
+        step = np.arange(1, pred_len + 1)
+        predictions = pd.DataFrame({
+            "frame": np.repeat(frame, pred_len), "ped": np.repeat(scenes.ped_ids, pred_len),
+            "step": np.tile(step, n), "x": xy[..., 0].reshape(-1).astype(np.float64),
+            "y": xy[..., 1].reshape(-1).astype(np.float64), "sigma_x": sig[..., 0].reshape(-1).astype(np.float64),
+            "sigma_y": sig[..., 1].reshape(-1).astype(np.float64), "rho": rho.reshape(-1).astype(np.float64)},
+            columns=list(PREDICTION_COLUMNS))
+        if att_parts:
+            i, j, w = (np.concatenate(x) for x in zip(*att_parts))
+            attention = pd.DataFrame({"frame": frame[i], "ped": scenes.ped_ids[i], "neighbor": scenes.ped_ids[j],
+                                      "weight": w.astype(np.float64)}, columns=list(ATTENTION_COLUMNS))
+        else:
+            attention = pd.DataFrame({c: pd.Series(dtype=np.int64 if c != "weight" else np.float64)
+                                      for c in ATTENTION_COLUMNS})
+        report.update({"source": source, "fusion": self.model.config.fusion, "dt": dt,
+                       "attention_rows": int(len(attention))})
+        return PredictionResult(predictions, attention, scenes, table, report)
+
+
+def _chunks(sizes: np.ndarray) -> list[tuple[int, int]]:
+    """Consecutive scene ranges [a, b) of at most BATCH_SCENES scenes and MAX_PAIRS padded pairs."""
+    out, a = [], 0
+    biggest = 0
+    for b, size in enumerate(sizes.tolist()):
+        biggest = max(biggest, size)
+        if b > a and ((b - a + 1) > BATCH_SCENES or (b - a + 1) * biggest**2 > MAX_PAIRS):
+            out.append((a, b))
+            a, biggest = b, size
+    if sizes.size:
+        out.append((a, int(sizes.size)))
+    return out
+
+
+def _log_coverage(source: str, report: dict) -> None:
+    """Say what is predicted and list every track that is not (never a silent drop)."""
+    logger.info("%s: %d pedestrian trajectories predicted in %d scenes (%s, %d observed frames)", source,
+                report["predicted"],
+                report["scenes"], report["mode"], report["obs_len"])
+    if report.get("pedestrians_not_at_last_frame"):
+        logger.info("%s: %d pedestrians are not present at the last frame %d (not predicted)", source,
+                    report["pedestrians_not_at_last_frame"], report["last_frame"])
+    short = report["too_short"]
+    if short:
+        named = ", ".join(f"ped {t['ped']} (frames {t['first_frame']}-{t['last_frame']}, {t['frames']} frames)"
+                          for t in short[:SHORT_TRACKS_LOGGED])
+        more = f" and {len(short) - SHORT_TRACKS_LOGGED} more" if len(short) > SHORT_TRACKS_LOGGED else ""
+        logger.warning("%s: %d tracks have fewer than %d observed frames and are not predicted: %s%s", source,
+                       len(short), report["obs_len"], named, more)

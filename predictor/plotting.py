@@ -1,0 +1,71 @@
+"""A picture of one predicted scene (matplotlib, headless): kept apart so the API imports no plotting."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ATTENTION_MIN_WEIGHT = 0.02  # thinner lines than this are not drawn (clutter)
+ATTENTION_MAX_WIDTH = 6.0  # line width of a weight of 1
+
+
+def ellipse_axes(sigma_x: np.ndarray, sigma_y: np.ndarray, rho: np.ndarray) -> tuple[np.ndarray, ...]:
+    """1-sigma ellipse of each 2-D Gaussian: full width, full height (2 x the std along the principal
+    axes) and angle of the width's axis in degrees; vectorised over (...)."""
+    cov = np.stack([np.stack([sigma_x**2, rho * sigma_x * sigma_y], -1),
+                    np.stack([rho * sigma_x * sigma_y, sigma_y**2], -1)], -2)
+    values, vectors = np.linalg.eigh(cov)  # ascending eigenvalues
+    major = vectors[..., :, 1]
+    angle = np.degrees(np.arctan2(major[..., 1], major[..., 0]))
+    return 2 * np.sqrt(values[..., 1]), 2 * np.sqrt(np.maximum(values[..., 0], 0.0)), angle
+
+
+def plot_scene(result: Any, path: Path, frame: int | None = None) -> Path:
+    """Observed tracks (black), predicted means (red) with 1-sigma ellipses, attention as line width."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Ellipse
+
+    scenes = result.scenes
+    if scenes.end_frames.size == 0:
+        raise ValueError("nothing was predicted: no scene to plot (see the log for tracks that are too short)")
+    frame = int(scenes.end_frames[-1] if frame is None else frame)
+    hits = np.flatnonzero(scenes.end_frames == frame)
+    if not hits.size:
+        raise ValueError(f"no predicted scene ends at frame {frame}")
+    s = int(hits[0])
+    rows = np.arange(scenes.starts[s], scenes.starts[s + 1])
+    obs = scenes.positions[rows]
+    ped_ids = scenes.ped_ids[rows]
+    pred = result.predictions[result.predictions["frame"] == frame]
+    att = result.attention[result.attention["frame"] == frame]
+    last = {int(p): obs[k, -1] for k, p in enumerate(ped_ids)}
+    fig, ax = plt.subplots(figsize=(7, 7))
+    for a, b, w in zip(att["ped"], att["neighbor"], att["weight"]):
+        if w >= ATTENTION_MIN_WEIGHT:
+            ax.plot(*zip(last[int(a)], last[int(b)]), color="tab:orange", alpha=0.5,
+                    linewidth=ATTENTION_MAX_WIDTH * float(w), solid_capstyle="round")
+    for k, p in enumerate(ped_ids):
+        ax.plot(obs[k, :, 0], obs[k, :, 1], "k.-", linewidth=1)
+        ax.annotate(str(int(p)), obs[k, -1], fontsize=7, xytext=(3, 3), textcoords="offset points")
+        mine = pred[pred["ped"] == p].sort_values("step")
+        xs = np.r_[obs[k, -1, 0], mine["x"].to_numpy()]
+        ys = np.r_[obs[k, -1, 1], mine["y"].to_numpy()]
+        ax.plot(xs, ys, "r.--", linewidth=1)
+        width, height, angle = ellipse_axes(mine["sigma_x"].to_numpy(), mine["sigma_y"].to_numpy(),
+                                            mine["rho"].to_numpy())
+        for x, y, wd, ht, an in zip(mine["x"], mine["y"], width, height, angle):
+            ax.add_patch(Ellipse((x, y), wd, ht, angle=an, fill=False, color="tab:red", alpha=0.35, linewidth=0.8))
+    ax.set_title(f"frame {frame}: observed (black), predicted mean and 1-sigma of each step (red), "
+                 f"attention (orange width)", fontsize=8)
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,271 @@
+"""Use it on your own data: evaluate / predict CLIs, the Predictor API, delimiters, resampling, homography."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from _stage2_synth import synthetic_windows
+from attention_rl.scorer import export_scorer, load_scorer, random_scorer
+from predictor.api import (ATTENTION_COLUMNS, PREDICTION_COLUMNS, Predictor, ScorerMismatchError,
+                           resolve_checkpoint, rollout_with_gaussians)
+from predictor.data import DataFileError
+from predictor.model import ModelConfig, PairIndex
+from predictor.own_data import FilesConfig, apply_homography, load_dir, observed_scenes, read_file
+from predictor.rollout import rollout
+from predictor.train import TrainConfig, load_checkpoint, train
+
+torch.set_num_threads(1)
+REPO = Path(__file__).resolve().parent.parent
+CONF = str(REPO / "conf")
+TINY = dict(embedding_dim=8, hidden_dim=16, dropout=0.0)
+ENV = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"}
+
+
+# ----------------------------------------------------------------------------------------------
+# fixtures: two tiny checkpoints (fusion none / embed with an exported random scorer), tiny files
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    root = tmp_path_factory.mktemp("models")
+    scorer_path = root / "scorer.pt"
+    export_scorer(random_scorer(4).scorer, scorer_path, {"kind": "random", "seed": 4})
+    scorer = load_scorer(scorer_path)
+    train_set, val_set = synthetic_windows([3, 4, 2, 3], seed=0), synthetic_windows([3, 2], seed=1)
+    out = {"scorer": scorer_path}
+    for fusion in ("none", "embed"):
+        cfg = TrainConfig(epochs=1, batch_windows=4, num_threads=1, attention_cache_dir=None, eval_batch_windows=8)
+        train(ModelConfig(fusion=fusion, **TINY), cfg, train_set, val_set, scorer if fusion != "none" else None,
+              root / fusion)
+        out[fusion] = root / fusion / "checkpoints" / "best.pt"
+    return out
+
+
+def scene_rows(n_frames: int = 24, step: int = 10, seed: int = 0) -> list[tuple[int, int, float, float]]:
+    """Four pedestrians crossing for n_frames frames, one who leaves early, one short track at the end."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for ped in range(4):
+        start, vel = rng.uniform(0, 4, 2), rng.uniform(-1.2, 1.2, 2) * 0.4
+        for k in range(n_frames):
+            x, y = start + vel * k + rng.normal(0, 0.01, 2)
+            rows.append((k * step, ped + 1, round(float(x), 4), round(float(y), 4)))
+    for k in range(5):  # ped 9: 5 frames, present at the last frame: too short to predict or evaluate
+        rows.append(((n_frames - 5 + k) * step, 9, 1.0 + 0.3 * k, 2.0))
+    return sorted(rows)
+
+
+def write_rows(path: Path, rows, sep: str, header: bool = False) -> Path:
+    lines = ([sep.join(("frame", "ped", "x", "y"))] if header else []) + [sep.join(map(str, r)) for r in rows]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def evaluate_in_process(overrides: list[str], run_dir: Path) -> dict:
+    from pipelines.evaluate import run
+
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose(config_name="evaluate", overrides=overrides)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    return run(cfg, run_dir)
+
+
+# ----------------------------------------------------------------------------------------------
+def test_evaluate_gives_the_same_metrics_for_every_delimiter(tmp_path, models):
+    records = {}
+    for name, sep in (("tab", "\t"), ("space", "  "), ("comma", ",")):
+        d = tmp_path / name
+        write_rows(d / "scene_a.txt", scene_rows(seed=0), sep, header=name == "comma")
+        write_rows(d / ("scene_b.csv" if name == "comma" else "scene_b.txt"), scene_rows(seed=1), sep)
+        records[name] = evaluate_in_process(
+            [f"checkpoint={models['embed']}", "data=files", f"data.dir={d}", f"scorer.path={models['scorer']}",
+             "eval.n_samples=3", "eval.num_threads=1"], tmp_path / f"run_{name}")
+    tab = records["tab"]
+    for key in ("fold", "model", "fusion", "seed", "ade", "fde", "ade_best_of_20", "fde_best_of_20", "n_windows",
+                "n_trajectories", "per_file", "baselines"):
+        assert key in tab
+    assert tab["fusion"] == "embed" and tab["n_windows"] == 2 * 5 and tab["n_trajectories"] == 2 * 5 * 4
+    assert set(tab["per_file"]) == {"scene_a", "scene_b"} and set(tab["baselines"]) == {"constant_velocity", "linear"}
+    for other in ("space", "comma"):
+        for key in ("ade", "fde", "ade_best_of_3", "n_windows", "per_file", "baselines"):
+            assert records[other][key] == tab[key], (other, key)
+    written = json.loads((tmp_path / "run_tab" / "metrics.json").read_text())
+    assert written["ade"] == tab["ade"] and written["fold"] == "tab"
+    # the command line itself (one subprocess) writes the same metrics.json
+    proc = subprocess.run([sys.executable, "-m", "pipelines.evaluate", f"checkpoint={models['embed']}", "data=files",
+                           f"data.dir={tmp_path / 'comma'}", f"scorer.path={models['scorer']}", "eval.n_samples=3",
+                           "eval.num_threads=1", f"hydra.run.dir={tmp_path / 'cli'}"],
+                          cwd=REPO, env=ENV, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    cli = json.loads((tmp_path / "cli" / "metrics.json").read_text())
+    for key in ("ade", "fde", "ade_best_of_3", "n_windows", "per_file", "baselines"):
+        assert cli[key] == tab[key], key
+    report = json.loads((tmp_path / "run_tab" / "data_report.json").read_text())
+    assert report["files"]["scene_a"]["tracks_too_short"] == 1  # ped 9 is counted, not lost
+
+
+def test_evaluate_needs_the_checkpoints_scorer(tmp_path, models):
+    from pipelines.config import ConfigError
+
+    d = write_rows(tmp_path / "d" / "a.txt", scene_rows(), "\t").parent
+    base = [f"checkpoint={models['embed']}", f"data.dir={d}", "eval.n_samples=2"]
+    with pytest.raises(ConfigError, match="fusion='embed' and needs the scorer"):
+        evaluate_in_process(base + [f"scorer.path={tmp_path / 'missing.pt'}"], tmp_path / "r1")
+    other = tmp_path / "other.pt"
+    export_scorer(random_scorer(5).scorer, other, {})
+    with pytest.raises(ScorerMismatchError, match="fingerprint"):
+        evaluate_in_process(base + [f"scorer.path={other}"], tmp_path / "r2")
+    # fusion=none needs no scorer at all
+    record = evaluate_in_process([f"checkpoint={models['none']}", f"data.dir={d}", "eval.n_samples=2"],
+                                 tmp_path / "r3")
+    assert record["fusion"] == "none" and record["scorer"] is None and record["ade_best_of_20"] is None
+
+
+def test_default_checkpoint_missing_is_a_clear_error():
+    if (REPO / "predictor" / "assets" / "all_scenes.pt").exists():
+        pytest.skip("the shipped model exists")
+    with pytest.raises(FileNotFoundError, match="all_scenes.pt does not exist yet"):
+        resolve_checkpoint(None)
+
+
+# ----------------------------------------------------------------------------------------------
+def test_resampling_against_values_computed_by_hand(tmp_path):
+    # frame_dt 0.25 s, grid 0.4 s: grid time k*0.4 is frame 1.6k; x = frame**2 so interpolation shows
+    rows = [(f, 1, float(f * f), 0.0) for f in range(11)]  # t 0..2.5 s -> k = 0..6
+    rows += [(f, 2, 0.0, float(f)) for f in (3, 4, 5)]  # t 0.75..1.25 -> k = 2, 3
+    rows += [(f, 3, 5.0, 5.0) for f in (5, 6)]  # t 1.25..1.5: no grid time inside -> dropped, counted
+    rows += [(f, 4, float(f), 1.0) for f in (0, 1, 3, 4)]  # gap at frame 2: tracks [0, 1] and [3, 4]
+    path = write_rows(tmp_path / "fine.txt", sorted(rows), "\t")
+    table = read_file(path, FilesConfig(frame_dt=0.25, resample_dt=0.4, dt=0.4))
+    got = {(int(r.frame), int(r.ped)): (r.x, r.y) for r in table.itertuples()}
+    expected = {(0, 1): (0.0, 0.0), (1, 1): (2.8, 0.0), (2, 1): (10.4, 0.0), (3, 1): (23.2, 0.0),
+                (4, 1): (41.2, 0.0), (5, 1): (64.0, 0.0), (6, 1): (92.4, 0.0),
+                (2, 2): (0.0, 3.2), (3, 2): (0.0, 4.8),
+                (0, 4): (0.0, 1.0), (2, 4): (3.2, 1.0)}  # no k=1 for ped 4: never across its gap
+    assert set(got) == set(expected)
+    for key, value in expected.items():
+        assert got[key] == pytest.approx(value, abs=1e-9), key
+    report = table.attrs["report"]["resample"]
+    assert report["tracks"] == 5 and report["tracks_dropped_no_grid_time"] == 1
+    assert report["rows_in_dropped_tracks"] == 2 and report["frame_ids"] == "grid index k"
+    # a whole ratio keeps the file's frame numbering (30 fps ids, 0.4 s = 12 frames)
+    rows30 = [(f, 1, f * 0.05, 0.0) for f in range(0, 40)]
+    t30 = read_file(write_rows(tmp_path / "f30.txt", rows30, " "), FilesConfig(frame_dt="1/30", resample_dt=0.4))
+    assert t30["frame"].tolist() == [0, 12, 24, 36] and t30.attrs["frame_step"] == 12
+    assert t30["x"].to_numpy() == pytest.approx([0.0, 0.6, 1.2, 1.8], abs=1e-9)
+
+
+def test_frame_step_keeps_multiples_from_the_first_frame(tmp_path):
+    rows = [(f, 1, float(f), 0.0) for f in range(5, 60)]
+    path = write_rows(tmp_path / "f.txt", rows, "\t")
+    table = read_file(path, FilesConfig(frame_step=12))
+    assert table["frame"].tolist() == [5, 17, 29, 41, 53]
+    assert table.attrs["report"]["rows_dropped_by_frame_step"] == 55 - 5
+    coarse = write_rows(tmp_path / "c.txt", [(f * 10, 1, 0.0, 0.0) for f in range(5)], "\t")
+    with pytest.raises(DataFileError, match="not a multiple"):
+        read_file(coarse, FilesConfig(frame_step=12))
+    with pytest.raises(ValueError, match="exclude each other"):
+        FilesConfig(frame_step=12, frame_dt=0.1, resample_dt=0.4)
+
+
+def test_homography_against_values_computed_by_hand(tmp_path):
+    h = np.array([[2.0, 0.0, 1.0], [0.0, 3.0, -1.0], [0.1, 0.0, 1.0]])
+    (tmp_path / "H.txt").write_text("\n".join("   ".join(f"{v:.8e}" for v in row) for row in h) + "\n")
+    path = write_rows(tmp_path / "px.txt", [(0, 1, 2.0, 4.0), (10, 1, 0.0, 0.0)], "\t")
+    table = read_file(path, FilesConfig(homography=str(tmp_path / "H.txt")))
+    # (2, 4): H @ [2, 4, 1] = [5, 11, 1.2] -> (5/1.2, 11/1.2); (0, 0): [1, -1, 1] -> (1, -1)
+    assert table[["x", "y"]].to_numpy() == pytest.approx(np.array([[5 / 1.2, 11 / 1.2], [1.0, -1.0]]), abs=1e-12)
+    with pytest.raises(DataFileError, match="infinity"):
+        apply_homography(np.array([[-10.0, 0.0]]), h)
+
+
+# ----------------------------------------------------------------------------------------------
+def test_rollout_with_gaussians_means_equal_rollout_exactly(models):
+    ws = synthetic_windows([3, 1, 4], seed=5)
+    obs = torch.from_numpy(ws.positions[:, :8])
+    pairs = PairIndex.from_sizes(np.diff(ws.window_start))
+    for fusion in ("none", "embed"):
+        model, _ = load_checkpoint(models[fusion])
+        scorer = load_scorer(models["scorer"]) if fusion == "embed" else None
+        result, gaussian, means = rollout_with_gaussians(model, obs, pairs, scorer, 8, 12, 0.4)
+        reference = rollout(model, obs, pairs, scorer, 8, 12, 0.4).predictions
+        assert torch.equal(means, reference) and torch.equal(result.predictions, reference), fusion
+        assert gaussian.mu.shape == (8, 12, 2) and bool((gaussian.sigma > 0).all())
+
+
+def test_predict_cli_and_api_give_the_same_numbers(tmp_path, models):
+    rows = scene_rows()
+    path = write_rows(tmp_path / "scene.txt", rows, "\t")
+    out = tmp_path / "out" / "pred.csv"
+    proc = subprocess.run([sys.executable, "-m", "pipelines.predict", f"checkpoint={models['embed']}",
+                           f"input={path}", f"output={out}", f"scorer.path={models['scorer']}", "plot=true",
+                           "num_threads=1", f"hydra.run.dir={tmp_path / 'hydra'}"],
+                          cwd=REPO, env=ENV, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    cli = pd.read_csv(out)
+    cli_att = pd.read_csv(tmp_path / "out" / "pred_attention.csv")
+    assert (tmp_path / "out" / "pred.png").stat().st_size > 0
+    log = (tmp_path / "hydra" / "predict.log").read_text()
+    assert "1 tracks have fewer than 8 observed frames" in log and "ped 9" in log
+
+    predictor = Predictor.load(models["embed"], scorer_path=models["scorer"])
+    df = pd.DataFrame(rows, columns=["frame", "ped", "x", "y"])
+    result = predictor.predict_result(df)
+    api = result.predictions
+    assert list(cli.columns) == list(PREDICTION_COLUMNS) and list(cli_att.columns) == list(ATTENTION_COLUMNS)
+    pd.testing.assert_frame_equal(cli, api, check_dtype=False, rtol=1e-12, atol=0)
+    pd.testing.assert_frame_equal(cli_att, result.attention, check_dtype=False, rtol=1e-12, atol=0)
+    pd.testing.assert_frame_equal(predictor.predict_file(path), api)
+    # 4 pedestrians at the last frame with 8 frames (ped 9 has 5): 12 steps each, from frame 230
+    assert sorted(api["ped"].unique()) == [1, 2, 3, 4] and (api.groupby("ped").size() == 12).all()
+    assert (api["frame"] == 230).all() and sorted(api["step"].unique()) == list(range(1, 13))
+    assert (api["sigma_x"] > 0).all() and (api["sigma_y"] > 0).all() and (api["rho"].abs() < 1).all()
+    assert len(result.attention) == 4 * 3
+    assert result.attention.groupby("ped")["weight"].sum().to_numpy() == pytest.approx(np.ones(4), abs=1e-5)
+    assert result.report["too_short"] == [{"ped": 9, "first_frame": 190, "last_frame": 230, "frames": 5}]
+
+
+def test_sliding_scenes_and_a_pedestrian_alone(models, caplog):
+    rows = [(f * 10, 1, 0.4 * f, 0.0) for f in range(10)]  # alone for 10 frames
+    rows += [(f * 10, 2, 0.0, 0.4 * f) for f in range(4, 13)]  # 9 frames, overlaps ped 1 at frames 40..90
+    rows += [(f * 10, 3, 1.0, 1.0) for f in range(8, 11)]  # 3 frames: too short everywhere
+    df = pd.DataFrame(rows, columns=["frame", "ped", "x", "y"])
+    predictor = Predictor.load(models["none"])
+    with caplog.at_level(logging.INFO, logger="predictor.api"):
+        result = predictor.predict_result(df, sliding=True)
+    # ped 1 ends 8-frame windows at frames 70, 80, 90; ped 2 at 110, 120
+    got = result.predictions.groupby("frame")["ped"].unique().map(sorted).to_dict()
+    assert got == {70: [1], 80: [1], 90: [1], 110: [2], 120: [2]}
+    assert result.attention.empty and list(result.attention.columns) == list(ATTENTION_COLUMNS)
+    assert result.report["tracks_too_short"] == 1 and "ped 3" in caplog.text
+    last = predictor.predict(df)  # default: the last frame only (120): ped 2; ped 1 has left
+    assert last["frame"].unique().tolist() == [120] and last["ped"].unique().tolist() == [2]
+    scenes = observed_scenes(read_file_like(df), 8, sliding=False)
+    assert scenes.report["pedestrians_not_at_last_frame"] == 2  # peds 1 and 3 left before frame 120
+
+
+def read_file_like(df: pd.DataFrame) -> pd.DataFrame:
+    from predictor.own_data import prepare_table
+
+    return prepare_table(df, FilesConfig())
+
+
+def test_load_dir_reports_every_file(tmp_path):
+    write_rows(tmp_path / "a.txt", scene_rows(seed=2), "\t")
+    write_rows(tmp_path / "b.csv", scene_rows(seed=3), ",", header=True)
+    (tmp_path / "notes.md").write_text("not data")
+    ws = load_dir(FilesConfig(dir=str(tmp_path)))
+    assert set(ws.report["files"]) == {"a", "b"} and ws.report["totals"]["tracks_too_short"] == 2
+    assert ws.report["files"]["b"]["header_lines"] == 1 and ws.dt == 0.4
+    with pytest.raises(FileNotFoundError, match="no files matching"):
+        load_dir(FilesConfig(dir=str(tmp_path), patterns=["*.tsv"]))
