@@ -36,7 +36,7 @@ from torch import Tensor
 
 SELF_DIM = 2  # [speed |v_i|, r_i]
 PAIR_DIM = 7  # [px_j, py_j, vx_j, vy_j (target frame), r_j, |p_j-p_i|-r_i-r_j, r_i+r_j]
-GOAL_DIM = 4  # [distance to goal, gx, gy (target frame), v_pref]
+GOAL_DIM = 4  # [distance to goal, velocity along / across the goal direction, v_pref]
 
 KNOWN_CHANNELS = ("occupancy", "mean_vx", "mean_vy")
 KNOWN_FRAME_RULES = ("velocity_else_last_heading",)
@@ -253,6 +253,21 @@ def _local_maps(pos: Tensor, vel: Tensor, frames: Tensor, present: Tensor, spec:
 # public API
 
 
+def goal_features(position: Tensor, velocity: Tensor, goal: Tensor, v_pref: Tensor) -> Tensor:
+    """[distance to goal, velocity along the goal direction, velocity across it, v_pref] (..., 4).
+
+    The velocity is expressed in the goal-aligned frame (CrowdNav's self state), not in the target's
+    velocity frame: "heading for the goal" is then monotone in these numbers, so the value head
+    extrapolates sensibly to look-ahead states that ORCA demonstrations never show (walking away
+    from the goal, say). Only the value head sees them; the exported scorer stays goal-free."""
+    to_goal = goal - position
+    dist = torch.linalg.vector_norm(to_goal, dim=-1, keepdim=True)
+    unit = to_goal / dist.clamp_min(1e-9)
+    along = (velocity * unit).sum(-1, keepdim=True)
+    across = unit[..., 0:1] * velocity[..., 1:2] - unit[..., 1:2] * velocity[..., 0:1]
+    return torch.cat((dist, along, across, v_pref[..., None]), dim=-1)
+
+
 def frame_features(
     positions: Tensor | np.ndarray,
     velocities: Tensor | np.ndarray,
@@ -337,7 +352,7 @@ def frame_features(
     goal_feats = None
     if goals is not None:
         if v_pref is None:
-            raise ValueError("goals given without v_pref: goal features are [dist, gx, gy, v_pref]")
+            raise ValueError("goals given without v_pref: goal features are [dist, v_along, v_across, v_pref]")
         g = _as_float(goals, "goals", pos.device)
         if g.shape != pos.shape:
             raise ValueError(f"goals shape {tuple(g.shape)} != positions shape {tuple(pos.shape)}")
@@ -345,9 +360,8 @@ def frame_features(
         gv = torch.cat((g, vp[..., None]), dim=-1)
         if tgt is not None:
             gv = gv.index_select(gv.ndim - 2, tgt)
-        dg = gv[..., 0:2] - p_i  # (..., Q, 2)
-        goal_feats = torch.cat((torch.linalg.vector_norm(dg, dim=-1, keepdim=True),
-                                (dg[..., None, :] @ frames_i)[..., 0, :], gv[..., 2:3]), dim=-1)
+        v_i = vel.index_select(vel.ndim - 2, tgt) if tgt is not None else vel
+        goal_feats = goal_features(p_i, v_i, gv[..., 0:2], gv[..., 2])
         goal_feats = torch.nan_to_num(goal_feats) * pres_i[..., None]
     elif v_pref is not None:
         raise ValueError("v_pref given without goals")

@@ -34,6 +34,15 @@ class ImitationConfig:
     gamma: float = 0.9
     seed: int = 0
     log_every_epochs: int = 1
+    # Probability that a demonstration step takes a uniformly random discrete action instead of ORCA's
+    # velocity. Pure ORCA demonstrations only ever show the ego heading for its goal, and the greedy
+    # look-ahead then exploits the value network where it never saw data (e.g. walking away from the
+    # goal with the crowd behind); a few random steps cover those states with their true returns.
+    random_action_prob: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= float(self.random_action_prob) < 1.0:
+            raise ValueError(f"random_action_prob must be in [0, 1), got {self.random_action_prob!r}")
 
 
 @dataclass
@@ -85,14 +94,20 @@ def discounted_return(rewards: np.ndarray, discount: float) -> float:
     return float(np.sum(r * float(discount) ** np.arange(r.shape[0])))
 
 
-def demonstration_episode(env: Any, seed: int | None) -> Episode:
-    """One episode in which the ego walks by ORCA (env.demonstrator_velocity via env.step_velocity)."""
+def demonstration_episode(env: Any, seed: int | None, random_action_prob: float = 0.0) -> Episode:
+    """One episode in which the ego walks by ORCA (env.demonstrator_velocity via env.step_velocity),
+    except for steps that take a random discrete action with probability ``random_action_prob``."""
     base = getattr(env, "unwrapped", env)
     obs, _ = env.reset(seed=seed)
+    noise = np.random.default_rng(np.random.SeedSequence([0 if seed is None else int(seed), 7]))
+    n_actions = int(env.action_space.n)
     observations, rewards, events, discomfort = [obs], [], [], []
     terminated = truncated = False
     while not (terminated or truncated):
-        obs, reward, terminated, truncated, info = base.step_velocity(base.demonstrator_velocity())
+        if random_action_prob > 0.0 and noise.random() < random_action_prob:
+            obs, reward, terminated, truncated, info = env.step(int(noise.integers(n_actions)))
+        else:
+            obs, reward, terminated, truncated, info = base.step_velocity(base.demonstrator_velocity())
         observations.append(obs)
         rewards.append(float(reward))
         events.append(str(info.get("event", "running")))
@@ -111,13 +126,13 @@ RL_STREAM = 2
 EVAL_STREAM = 3
 
 
-def collect_demonstrations(env: Any, episodes: int, memory: ReplayMemory, gamma: float, seed: int = 0
-                           ) -> dict[str, float]:
+def collect_demonstrations(env: Any, episodes: int, memory: ReplayMemory, gamma: float, seed: int = 0,
+                           random_action_prob: float = 0.0) -> dict[str, float]:
     """Run ``episodes`` ORCA episodes into ``memory`` (with Monte-Carlo values); return their stats."""
     counts = {"success": 0, "collision": 0, "timeout": 0}
     steps = 0
     for e in range(episodes):
-        ep = demonstration_episode(env, episode_seed(seed, e, DEMO_STREAM))
+        ep = demonstration_episode(env, episode_seed(seed, e, DEMO_STREAM), random_action_prob)
         disc = step_discount(gamma, ep.time_step, ep.v_pref)
         values = discounted_returns(ep.rewards, disc)
         memory.push_episode(ep.observations, ep.rewards, ep.terminated, disc, values)
@@ -183,7 +198,8 @@ def run_imitation(env: Any, net: ValueNetwork, config: ImitationConfig, memory: 
     if memory is None:
         memory = ReplayMemory(capacity, env.observation_space["humans"].shape[0], spec=spec)
     t0 = time.perf_counter()
-    stats = collect_demonstrations(env, config.episodes, memory, config.gamma, config.seed)
+    stats = collect_demonstrations(env, config.episodes, memory, config.gamma, config.seed,
+                                   config.random_action_prob)
     t1 = time.perf_counter()
     optimizer = make_optimizer(net.parameters(), config.optimizer, config.lr, config.momentum)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 11]))

@@ -18,6 +18,7 @@ from attention_rl.features import (
     _frame_axes,
     _local_map_sums,
     frame_features,
+    goal_features,
     maps_from_sums,
 )
 
@@ -116,10 +117,7 @@ def shared_humans_features(ego: Tensor | np.ndarray, humans: Tensor | np.ndarray
     entry = torch.cat((torch.ones_like(both[..., 1, :1]), both[..., 1, :]), dim=-1)  # (A, n, 3)
     maps = maps_from_sums(base[None] + entry[..., :, None] * onehot[..., None, :], spec)  # (A, n, map_dim)
 
-    dg = e[:, 5:7] - p_e
-    goal = torch.cat((torch.linalg.vector_norm(dg, dim=-1, keepdim=True), (dg[:, None, :] @ frames_e)[:, 0],
-                      e[:, 7:8]), dim=-1)
-    goal = torch.nan_to_num(goal)
+    goal = torch.nan_to_num(goal_features(p_e, v_e, e[:, 5:7], e[:, 7]))
     self_feats = torch.stack((speed_e, r_e), dim=-1)
     return Features(self_feats[:, None], pair[:, None], maps[:, None],
                     torch.ones((A, 1, n), dtype=torch.bool), goal[:, None])

@@ -192,11 +192,17 @@ def test_batched_equals_per_frame_and_numpy_input():
         assert torch.equal(fb.pair_mask[k], fk.pair_mask)
 
 
-def test_goal_features_in_target_frame():
-    pos, vel = t([[1, 1], [4, 4]]), t([[0, 1], [0, 0]])
+def test_goal_features_in_goal_frame():
+    # target at (1, 1) walking (0.6, 0.8); goal (1, 4) is 3 m straight up: along = 0.8, across = -0.6
+    # (the velocity points to the right of the goal direction; across = goal_x * v_y - goal_y * v_x).
+    pos, vel = t([[1, 1], [4, 4]]), t([[0.6, 0.8], [0, 0]])
     f = frame_features(pos, vel, None, torch.tensor([True, True]), goals=t([[1, 4], [0, 0]]),
                        v_pref=t([1.2, 1.0]), targets=[0])
-    assert torch.allclose(f.goal_feats[0], t([3.0, 3.0, 0.0, 1.2]), atol=1e-6)
+    assert torch.allclose(f.goal_feats[0], t([3.0, 0.8, -0.6, 1.2]), atol=1e-6)
+    # standing on the goal: no direction, no NaN
+    g = frame_features(pos, vel, None, torch.tensor([True, True]), goals=t([[1, 1], [0, 0]]),
+                       v_pref=t([1.2, 1.0]), targets=[0])
+    assert torch.isfinite(g.goal_feats).all() and float(g.goal_feats[0, 0]) == 0.0
     with pytest.raises(ValueError, match="v_pref"):
         frame_features(pos, vel, None, torch.tensor([True, True]), goals=t([[1, 4], [0, 0]]))
 

@@ -112,7 +112,11 @@ def test_observation_features_ego_target():
     o["mask"][:] = [1, 0, 0, 0]
     g = observation_features(o)
     assert torch.allclose(g.pair_feats[0, 1, :4], torch.tensor([2.0, 0.0, 0.0, -1.0]), atol=1e-6)
-    assert torch.allclose(g.goal_feats[0], torch.tensor([5.0, 5.0, 0.0, 1.0]), atol=1e-6)
+    # standing still: no velocity along or across the goal direction
+    assert torch.allclose(g.goal_feats[0], torch.tensor([5.0, 0.0, 0.0, 1.0]), atol=1e-6)
+    o["ego"][2:4] = [0.6, 0.8]  # walking: goal (0, 5) straight up -> along 0.8, across -0.6
+    h = observation_features(o)
+    assert torch.allclose(h.goal_feats[0], torch.tensor([5.0, 0.8, -0.6, 1.0]), atol=1e-6)
 
 
 def test_attention_extractor_matches_value_network_joint_state():
