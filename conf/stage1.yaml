@@ -24,6 +24,7 @@ eval:
   every_episodes: 1000  # validation every N RL episodes
   val_episodes: 100
   test_episodes: 500
+  select_best: true     # test and export the network of the best validation (else the last one)
   attention_gif: true   # one test episode drawn with each human's attention weight
 plots: true
 

@@ -65,6 +65,7 @@ class Stage1Settings:
     attention_gif: bool
     plots: bool
     num_threads: int = 1
+    select_best: bool = True
 
 
 def settings_from_config(cfg: DictConfig) -> Stage1Settings:
@@ -121,6 +122,7 @@ def settings_from_config(cfg: DictConfig) -> Stage1Settings:
         imitation=imitation, rl=rl, dqn=dqn, eval_every=int(cfg.eval.every_episodes),
         val_episodes=int(cfg.eval.val_episodes), test_episodes=int(cfg.eval.test_episodes),
         attention_gif=bool(cfg.eval.attention_gif), plots=bool(cfg.plots), num_threads=threads,
+        select_best=bool(cfg.eval.get("select_best", True)),
     )
 
 
@@ -252,6 +254,11 @@ def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: V
             record = {"episode": trainer.episode, "epsilon": epsilon_at(cfg, trainer.episode - 1),
                       **summary.loc["sarl_greedy"].to_dict()}
             validations.append({k: float(v) for k, v in record.items()})
+            if is_better(record, validations[:-1]):
+                # model selection on the validation seeds (never the test seeds): value-based RL is
+                # known to oscillate, so the best validated network is the one tested and exported
+                atomic_torch_save({"episode": trainer.episode, "net": net.state_dict(), "validation": record},
+                                  ckpt_dir / "best_net.pt")
             log.info("validation at episode %d: success %.3f collision %.3f time %.2f s",
                      trainer.episode, record["success_rate"], record["collision_rate"], record["mean_time_to_goal"])
             for key in ("success_rate", "collision_rate", "mean_time_to_goal", "mean_discounted_reward"):
@@ -263,6 +270,27 @@ def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: V
     progress.close()
     save()
     return trainer, validations
+
+
+def validation_score(record: dict[str, Any]) -> tuple[float, float, float]:
+    """Higher is better: success first, then fewer collisions, then a shorter time to goal."""
+    time_to_goal = record.get("mean_time_to_goal")
+    time_to_goal = float("inf") if time_to_goal is None or time_to_goal != time_to_goal else float(time_to_goal)
+    return float(record["success_rate"]), -float(record["collision_rate"]), -time_to_goal
+
+
+def is_better(record: dict[str, Any], earlier: list[dict[str, Any]]) -> bool:
+    return all(validation_score(record) > validation_score(other) for other in earlier)
+
+
+def select_best_network(net: ValueNetwork, ckpt_dir: Path) -> int | None:
+    """Load the best validated network into ``net``; returns its RL episode (None if there is none)."""
+    path = ckpt_dir / "best_net.pt"
+    if not path.exists():
+        return None
+    state = checked_torch_load(path, ResumeError, "best-network checkpoint")
+    net.load_state_dict(state["net"])
+    return int(state["episode"])
 
 
 def _seeds(config: EvalConfig) -> list[int]:
@@ -399,8 +427,12 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     memory, imitation_summary = imitation_phase(settings, env, net, ckpt_dir, logger)
 
     gamma = settings.rl.gamma if settings.rl else settings.dqn.gamma
+    selected_episode = None
     if settings.algo == "sarl":
         trainer, validation_rows = rl_phase(settings, env, eval_env, net, memory, run_dir, ckpt_dir, logger)
+        selected_episode = select_best_network(net, ckpt_dir) if settings.select_best else None
+        if selected_episode is not None:
+            log.info("testing and exporting the best validated network (RL episode %d)", selected_episode)
         policy = greedy_policy(net, gamma)
         scorer_source: Any = net
         history, validations = pd.DataFrame(trainer.history), pd.DataFrame(validation_rows)
@@ -422,7 +454,8 @@ def main(cfg: DictConfig) -> dict[str, Any]:
                "scenario": settings.env.scenario, "human_num": settings.env.human_num,
                "test": {name: {k: (float(v) if isinstance(v, (int, float, np.number)) else v)
                                for k, v in row.items()} for name, row in summary.to_dict("index").items()},
-               "imitation": imitation_summary, "wall_seconds": time.perf_counter() - started}
+               "imitation": imitation_summary, "wall_seconds": time.perf_counter() - started,
+               "selected_episode": selected_episode}
     provenance = {"config": OmegaConf.to_container(cfg, resolve=True), "code_revision": code_revision(),
                   "training_metrics": metrics}
     export_scorer(scorer_source, run_dir / "scorer.pt", provenance)
