@@ -187,7 +187,9 @@ def to_markdown(table: pd.DataFrame, title: str) -> str:
                 cells.append("-")
                 continue
             r = row.iloc[0]
-            if r["n_seeds"] > 1:
+            if not r["n_seeds"] or r.ade_mean != r.ade_mean:  # e.g. best-of-20 of a deterministic baseline
+                cells.append("-")
+            elif r["n_seeds"] > 1:
                 cells.append(f"{r.ade_mean:.2f}±{r.ade_std:.2f} / {r.fde_mean:.2f}±{r.fde_std:.2f}")
             else:
                 cells.append(f"{r.ade_mean:.2f} / {r.fde_mean:.2f}")

@@ -293,6 +293,26 @@ def select_best_network(net: ValueNetwork, ckpt_dir: Path) -> int | None:
     return int(state["episode"])
 
 
+def attention_spread(net: ValueNetwork, memory: Any, samples: int = 2000) -> dict[str, float]:
+    """How far the scorer is from uniform weights on stored states: the std of its logits across each
+    state's neighbours and the mean largest weight. A std of ~0 means a collapsed attention MLP (e.g.
+    dead ReLUs after a too large imitation learning rate): stage 2 would then get uniform weights."""
+    n = len(memory)
+    if n == 0:
+        return {"logit_std": float("nan"), "mean_max_weight": float("nan")}
+    idx = torch.from_numpy(np.linspace(0, n - 1, min(n, samples)).astype(np.int64))
+    with torch.no_grad():
+        features = memory.features_batch(idx)
+        weights, logits, _ = net.scorer(features)
+    mask = features.pair_mask
+    counts = mask.sum(-1)
+    keep = counts > 1
+    mean = (logits * mask).sum(-1, keepdim=True) / counts.clamp_min(1)[..., None]
+    var = (((logits - mean) * mask) ** 2).sum(-1) / counts.clamp_min(1)
+    return {"logit_std": float(var[keep].sqrt().mean()) if keep.any() else float("nan"),
+            "mean_max_weight": float(weights.max(-1).values[keep].mean()) if keep.any() else float("nan")}
+
+
 def _seeds(config: EvalConfig) -> list[int]:
     from attention_rl.evaluate import eval_seeds
 
@@ -428,11 +448,18 @@ def main(cfg: DictConfig) -> dict[str, Any]:
 
     gamma = settings.rl.gamma if settings.rl else settings.dqn.gamma
     selected_episode = None
+    spread: dict[str, float] = {}
     if settings.algo == "sarl":
         trainer, validation_rows = rl_phase(settings, env, eval_env, net, memory, run_dir, ckpt_dir, logger)
         selected_episode = select_best_network(net, ckpt_dir) if settings.select_best else None
         if selected_episode is not None:
             log.info("testing and exporting the best validated network (RL episode %d)", selected_episode)
+        spread = attention_spread(net, trainer.memory)
+        log.info("attention: logit std across neighbours %.4f, mean largest weight %.3f", spread["logit_std"],
+                 spread["mean_max_weight"])
+        if spread["logit_std"] < 1e-3:
+            log.warning("the attention scorer is (nearly) uniform: its logits do not depend on the neighbour; "
+                        "stage 2 will get uniform weights (try a smaller algo.imitation.lr)")
         policy = greedy_policy(net, gamma)
         scorer_source: Any = net
         history, validations = pd.DataFrame(trainer.history), pd.DataFrame(validation_rows)
@@ -455,7 +482,7 @@ def main(cfg: DictConfig) -> dict[str, Any]:
                "test": {name: {k: (float(v) if isinstance(v, (int, float, np.number)) else v)
                                for k, v in row.items()} for name, row in summary.to_dict("index").items()},
                "imitation": imitation_summary, "wall_seconds": time.perf_counter() - started,
-               "selected_episode": selected_episode}
+               "selected_episode": selected_episode, "attention": spread}
     provenance = {"config": OmegaConf.to_container(cfg, resolve=True), "code_revision": code_revision(),
                   "training_metrics": metrics}
     export_scorer(scorer_source, run_dir / "scorer.pt", provenance)
