@@ -27,7 +27,7 @@ class ImitationConfig:
 
     episodes: int = 3000
     epochs: int = 50
-    lr: float = 0.01
+    lr: float = 0.001  # Adam at 0.01 (the number) collapses the attention MLP: see pipelines/stage1_rl.attention_spread
     optimizer: str = "adam"  # "adam" or "sgd" (CrowdNav uses SGD with momentum)
     momentum: float = 0.9  # SGD only
     batch_size: int = 100

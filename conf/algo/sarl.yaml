@@ -4,7 +4,7 @@ name: sarl
 imitation:
   episodes: 3000        # ORCA demonstrations (ego radius + env.demo_safety_space)
   epochs: 50
-  lr: 0.01
+  lr: 0.001             # the issue says 0.01: with Adam that kills every ReLU of the attention MLP (uniform weights)
   optimizer: adam
   momentum: 0.9
   batch_size: 100

@@ -4,7 +4,7 @@ name: sb3_dqn
 imitation:
   episodes: 3000
   epochs: 50
-  lr: 0.01
+  lr: 0.001             # the issue says 0.01: with Adam that kills every ReLU of the attention MLP (uniform weights)
   optimizer: adam
   momentum: 0.9
   batch_size: 100
