@@ -21,7 +21,7 @@ train:                 # mirrors predictor.train.TrainConfig (seed comes from th
   grad_clip: 10.0
   loss_from_frame: 1
   device: cpu
-  num_threads: 2
+  num_threads: 1        # one torch thread: two threads thrash badly when the other core is busy
   checkpoint_dir: checkpoints
   attention_cache_dir: ${hydra:runtime.cwd}/.cache/attention
   eval_batch_windows: 256

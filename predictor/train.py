@@ -71,7 +71,7 @@ class TrainConfig:
     loss_from_frame: int = 1  # NLL over target frames loss_from_frame..T-1 (1 = all steps, 8 = predicted only)
     seed: int = 0
     device: str = "cpu"
-    num_threads: int | None = 2  # torch intra-op threads (None = leave torch's setting)
+    num_threads: int | None = 1  # torch intra-op threads (None = leave torch's setting); 2 thrash under load
     checkpoint_dir: str = "checkpoints"  # relative to run_dir unless absolute
     attention_cache_dir: str | None = ".cache/attention"  # scorer weights on ground truth (None = no cache)
     progress_bar: bool = False  # a tqdm bar over each epoch's batches (the pipeline turns it on)
