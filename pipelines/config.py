@@ -15,6 +15,8 @@ from typing import Any, TypeVar
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from attention_rl.scorer import code_revision  # noqa: F401  (one implementation, re-exported for pipelines)
+
 T = TypeVar("T")
 
 
@@ -103,24 +105,6 @@ def set_threads(num_threads: int | None) -> None:
 def repo_root() -> Path:
     """The checkout holding this package (for defaults such as the shipped scorer)."""
     return Path(__file__).resolve().parent.parent
-
-
-def code_revision() -> str:
-    """The git revision of the code, for provenance; 'unknown' outside a checkout."""
-    import subprocess
-
-    try:
-        out = subprocess.run(
-            ["git", "-C", str(repo_root()), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
-        )
-        rev = out.stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(repo_root()), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True, text=True, timeout=5,
-        ).stdout.strip()
-        return (rev + ("-dirty" if dirty else "")) if rev else "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def env_flag(name: str) -> bool:
