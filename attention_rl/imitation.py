@@ -135,7 +135,9 @@ def collect_demonstrations(env: Any, episodes: int, memory: ReplayMemory, gamma:
         ep = demonstration_episode(env, episode_seed(seed, e, DEMO_STREAM), random_action_prob)
         disc = step_discount(gamma, ep.time_step, ep.v_pref)
         values = discounted_returns(ep.rewards, disc)
-        memory.push_episode(ep.observations, ep.rewards, ep.terminated, disc, values)
+        # a timed-out demonstration ends its bootstrap too (RLConfig.timeout_terminal); imitation itself
+        # regresses on the stored returns and never reads the flag
+        memory.push_episode(ep.observations, ep.rewards, ep.terminated or ep.truncated, disc, values)
         counts[ep.event] = counts.get(ep.event, 0) + 1
         steps += ep.steps
     n = max(episodes, 1)

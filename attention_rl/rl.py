@@ -4,7 +4,7 @@ A decision evaluates all candidate actions at once: ``env.lookahead`` returns th
 observations, rewards and terminal flags; one batched forward pass gives V(s') and the greedy
 action maximises ``r + gamma ** (dt * v_pref) * V(s')`` (V(s') counted as 0 when the look-ahead
 state is terminal, as in the training target). Training regresses V(s) on the TD target
-``r + gamma ** (dt * v_pref) * V_target(s')`` (0 bootstrap when terminated) from a replay memory.
+``r + gamma ** (dt * v_pref) * V_target(s')`` (0 bootstrap when terminated or timed out) from a replay memory.
 Optimizer: SGD with momentum 0.9 by default, as CrowdNav (``optimizer="adam"`` switches).
 """
 
@@ -68,6 +68,11 @@ class RLConfig:
     batch_size: int = 100
     target_update_episodes: int = 50
     mask_terminal_lookahead: bool = True  # V(s') := 0 for terminal look-ahead states in decisions
+    # A timeout ends the value's bootstrap (target = r at the last step), as CrowdNav does. V sees no
+    # clock, so this is not "correct" truncation handling, but without it the states far from the goal,
+    # reached only in timed-out episodes, bootstrap only from each other, keep an inflated value, and
+    # the greedy look-ahead learns to walk away from the goal (every episode times out).
+    timeout_terminal: bool = True
     seed: int = 0
     log_every_episodes: int = 10
     checkpoint_every_episodes: int = 0  # 0 = only when asked
@@ -203,10 +208,14 @@ class RLTrainer:
             discomfort_steps += int(bool(info.get("discomfort", False)))
         disc = step_discount(self.config.gamma, env_time_step(self.env), float(observations[0]["ego"][7]))
         r = np.asarray(rewards, np.float32)
-        self.memory.push_episode(observations, r, bool(terminated), disc)
+        self.memory.push_episode(observations, r, self.episode_end_is_terminal(terminated, truncated), disc)
         return {"event": event, "steps": len(rewards), "time": len(rewards) * env_time_step(self.env),
                 "reward": float(r.sum()), "discounted_return": discounted_return(r, disc),
                 "discomfort_steps": discomfort_steps}
+
+    def episode_end_is_terminal(self, terminated: bool, truncated: bool) -> bool:
+        """Whether the last transition of an episode stops the bootstrap (see RLConfig.timeout_terminal)."""
+        return bool(terminated) or (bool(truncated) and self.config.timeout_terminal)
 
     # -- learning ---------------------------------------------------------------------------
 

@@ -73,13 +73,13 @@ def test_collect_demonstrations_stores_values(env):
     assert len(mem) == stats["demo_steps"] > 0
     n = len(mem)
     assert not np.isnan(mem.data["value"][:n]).any()
-    # the first episode's values are its discounted returns; only its last step may be terminal
+    # the first episode's values are its discounted returns; its last step is terminal (a timeout too)
     ep = demonstration_episode(env, episode_seed(0, 0, DEMO_STREAM))
     T = ep.steps
     d = step_discount(0.9, 0.25, 1.0)
     assert np.allclose(mem.data["value"][:T], discounted_returns(ep.rewards, d), atol=1e-6)
     assert np.allclose(mem.data["discount"][:T], d)
-    assert mem.data["done"][:T].tolist() == [False] * (T - 1) + [ep.terminated]
+    assert mem.data["done"][:T].tolist() == [False] * (T - 1) + [True]
     assert np.array_equal(mem.data["next_ego"][T - 1], ep.observations[-1]["ego"])
 
 

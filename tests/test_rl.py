@@ -238,3 +238,16 @@ def test_shared_humans_features_match_general_path():
                 assert shared.to_dict()[k].shape == v.shape and torch.allclose(
                     shared.to_dict()[k].float(), v.float(), atol=1e-5), k
             env.step(17)
+
+
+@pytest.mark.parametrize("timeout_terminal", [True, False])
+def test_timeout_ends_bootstrap_only_when_configured(timeout_terminal):
+    """A timed-out episode's last transition is stored terminal (target = r) iff timeout_terminal."""
+    trainer = RLTrainer(CrowdEnv(human_num=1, max_humans=2, time_limit=1.0), ValueNetwork(**SMALL),
+                        tiny_config(timeout_terminal=timeout_terminal))
+    trainer.act = lambda obs, epsilon: 0  # action 0 is the zero velocity: the ego stands still and times out
+    assert np.allclose(trainer.env.action_velocities()[0], 0.0)
+    summary = trainer.run_episode(epsilon=0.0, seed=3)
+    assert summary["event"] == "timeout" and summary["steps"] == 4
+    done = trainer.memory.data["done"][: len(trainer.memory)]
+    assert done.tolist() == [False, False, False, timeout_terminal]

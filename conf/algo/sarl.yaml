@@ -24,6 +24,7 @@ rl:
   batch_size: 100
   target_update_episodes: 50
   mask_terminal_lookahead: true
+  timeout_terminal: true  # a timeout's last state gets target r, no bootstrap (CrowdNav); see RLConfig
   log_every_episodes: 10
   checkpoint_every_episodes: 100
   torch_threads: 1
