@@ -25,7 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipelines.config import ConfigError, build, code_revision, repo_root, require_positive, seed_everything
 from predictor import baselines, metrics
-from predictor.data import DataConfig, WindowSet, load_split
+from predictor.data import ALL_SCENES, DataConfig, WindowSet, load_split
 
 log = logging.getLogger("stage2")
 
@@ -236,7 +236,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         log.info("%s: %d windows, %d trajectories", split, len(ws), ws.n_trajectories)
     test_set = sets["test"]
     record: dict[str, Any] = {"fold": settings.data.fold, "data": settings.data_name, "model": settings.predictor,
-                              "fusion": None, "seed": settings.seed}
+                              "fusion": None, "seed": settings.seed,
+                              # the all-scene model has no held-out scene: it is scored on the val parts
+                              "test_split": "val" if settings.data.fold == ALL_SCENES else "test"}
     base = baseline_metrics(test_set)
 
     if settings.predictor in BASELINES:

@@ -67,6 +67,17 @@ def resolve_checkpoint(path: str | os.PathLike | None) -> Path:
     return chosen
 
 
+def shipped_scorer(fingerprint: str | None) -> Path:
+    """The shipped scorer file (``attention_rl/assets/scorer*.pt``) whose fingerprint matches, so that a
+    shipped model keeps working after the default scorer is replaced; the default one when none matches
+    (the fingerprint check then says so)."""
+    if fingerprint is not None and DEFAULT_SCORER.parent.is_dir():
+        for candidate in [DEFAULT_SCORER, *sorted(DEFAULT_SCORER.parent.glob("scorer*.pt"))]:
+            if candidate.is_file() and scorer_fingerprint(load_scorer(candidate)) == fingerprint:
+                return candidate
+    return DEFAULT_SCORER
+
+
 def scorer_for(checkpoint: dict[str, Any], model: SocialLSTM, scorer_path: str | os.PathLike | None = None,
                check_fingerprint: bool = True, source: str = "checkpoint") -> FrozenScorer | None:
     """The scorer the checkpoint needs (None for fusion=none), checked against the fingerprint it stores."""
@@ -75,13 +86,17 @@ def scorer_for(checkpoint: dict[str, Any], model: SocialLSTM, scorer_path: str |
         if scorer_path:
             logger.info("%s has fusion=none: scorer.path=%s is not used", source, scorer_path)
         return None
-    path = Path(scorer_path).expanduser() if scorer_path not in (None, "") else DEFAULT_SCORER
+    want = checkpoint.get("scorer_fingerprint")
+    if scorer_path in (None, ""):
+        path = shipped_scorer(want)
+    else:
+        path = Path(scorer_path).expanduser()
     if not path.is_file():
         raise FileNotFoundError(
             f"{source} has fusion={fusion!r} and needs the scorer it was trained with, but there is no scorer "
             f"file at {path}; pass scorer.path=<stage 1 run>/scorer.pt (the one used to train it)")
     scorer = load_scorer(path)
-    want, got = checkpoint.get("scorer_fingerprint"), scorer_fingerprint(scorer)
+    got = scorer_fingerprint(scorer)
     if want is None:
         logger.warning("%s records no scorer fingerprint: cannot check that %s is its scorer", source, path)
     elif want != got:

@@ -45,6 +45,11 @@ FOLDS: dict[str, dict[str, list[str]]] = {
     "zara1": {"test": ["crowds_zara01"], "exclude": ["crowds_zara01"]},
     "zara2": {"test": ["crowds_zara02"], "exclude": ["crowds_zara02"]},
 }
+# The all-scene model (for your own data) trains on the train/ part of every recording. No scene is
+# held out, so its "test" split is the val/ parts: the split that also picked its checkpoint, hence an
+# optimistic figure, labelled so in its metrics.json ("test_split": "val").
+ALL_SCENES = "all"
+VALID_FOLDS: tuple[str, ...] = (*FOLDS, ALL_SCENES)
 SPLITS: tuple[str, ...] = ("train", "val", "test")
 ROOT_ENV_VAR = "ETH_UCY_ROOT"
 REQUIRED_SUBDIRS: tuple[str, ...] = ("all_data", "train", "val")
@@ -80,8 +85,8 @@ class DataConfig:
     cache_dir: str | None = ".cache/windows"
 
     def __post_init__(self) -> None:
-        if self.fold not in FOLDS:
-            raise ValueError(f"data.fold={self.fold!r} is not a fold; valid folds: {sorted(FOLDS)}")
+        if self.fold not in VALID_FOLDS:
+            raise ValueError(f"data.fold={self.fold!r} is not a fold; valid folds: {list(VALID_FOLDS)}")
         for name in ("obs_len", "pred_len", "min_peds"):
             value = getattr(self, name)
             if not _is_int(value) or value < 1:
@@ -139,12 +144,16 @@ def resolve_data_root(root: str | os.PathLike | None = None) -> Path:
 
 def split_files(root: str | os.PathLike, fold: str, split: str) -> list[Path]:
     """The files of one split of one fold, in a fixed order."""
-    if fold not in FOLDS:
-        raise ValueError(f"data.fold={fold!r} is not a fold; valid folds: {sorted(FOLDS)}")
+    if fold not in VALID_FOLDS:
+        raise ValueError(f"data.fold={fold!r} is not a fold; valid folds: {list(VALID_FOLDS)}")
     if split not in SPLITS:
         raise ValueError(f"split={split!r} is not one of {list(SPLITS)}")
     root = Path(root)
-    spec = FOLDS[fold]
+    if fold == ALL_SCENES:
+        split = "val" if split == "test" else split
+        spec = {"test": [], "exclude": []}
+    else:
+        spec = FOLDS[fold]
     if split == "test":
         paths = [root / "all_data" / f"{stem}.txt" for stem in spec["test"]]
     else:

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from predictor import data as D
-from predictor.data import (FOLDS, SPLITS, DataConfig, DataFileError, WindowSet, load_files, load_split,
-                            read_trajectory_file, resolve_data_root)
+from predictor.data import (FOLDS, RECORDINGS, SPLITS, DataConfig, DataFileError, WindowSet, load_files,
+                            load_split, read_trajectory_file, resolve_data_root, split_files)
 
 
 def _write(path: Path, rows: list[tuple]) -> Path:
@@ -53,6 +53,19 @@ def test_folds_match_data_md():
     for spec in FOLDS.values():
         assert not never_test & set(spec["test"])
         assert set(spec["test"]) == set(spec["exclude"])
+
+
+def test_all_scene_fold_trains_on_every_recording_and_tests_on_the_val_parts(tmp_path):
+    for sub in ("all_data", "train", "val"):
+        (tmp_path / sub).mkdir()
+    for stem in RECORDINGS:
+        for sub in ("train", "val"):
+            (tmp_path / sub / f"{stem}_{sub}.txt").write_text("")
+    train = split_files(tmp_path, "all", "train")
+    test = split_files(tmp_path, "all", "test")
+    assert [p.name for p in train] == [f"{stem}_train.txt" for stem in RECORDINGS]
+    assert test == split_files(tmp_path, "all", "val") == [tmp_path / "val" / f"{s}_val.txt" for s in RECORDINGS]
+    assert DataConfig(fold="all").fold == "all"
 
 
 # ---------------------------------------------------------------------------------------------- root

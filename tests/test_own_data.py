@@ -269,3 +269,20 @@ def test_load_dir_reports_every_file(tmp_path):
     assert ws.report["files"]["b"]["header_lines"] == 1 and ws.dt == 0.4
     with pytest.raises(FileNotFoundError, match="no files matching"):
         load_dir(FilesConfig(dir=str(tmp_path), patterns=["*.tsv"]))
+
+
+def test_shipped_scorer_is_found_by_fingerprint(tmp_path, monkeypatch):
+    """A shipped model trained with an older scorer still finds it after the default scorer changes."""
+    from predictor import api
+    from predictor.rollout import scorer_fingerprint
+    assets = tmp_path / "assets"
+    assets.mkdir()
+    export_scorer(random_scorer(11).scorer, assets / "scorer.pt", {})
+    export_scorer(random_scorer(12).scorer, assets / "scorer_v1.pt", {})
+    monkeypatch.setattr(api, "DEFAULT_SCORER", assets / "scorer.pt")
+    old = scorer_fingerprint(load_scorer(assets / "scorer_v1.pt"))
+    new = scorer_fingerprint(load_scorer(assets / "scorer.pt"))
+    assert api.shipped_scorer(old) == assets / "scorer_v1.pt"
+    assert api.shipped_scorer(new) == assets / "scorer.pt"
+    assert api.shipped_scorer(None) == assets / "scorer.pt"
+    assert api.shipped_scorer("no-such-fingerprint") == assets / "scorer.pt"  # the check then names the mismatch

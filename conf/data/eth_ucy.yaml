@@ -1,7 +1,7 @@
 # ETH/UCY in meters at 2.5 fps (mirrors predictor.data.DataConfig).
 name: eth_ucy
 root: null             # null = $ETH_UCY_ROOT, else ../shared/data/eth_ucy beside the checkout
-fold: eth              # eth | hotel | univ | zara1 | zara2 (leave-one-scene-out)
+fold: eth              # eth | hotel | univ | zara1 | zara2 (leave-one-scene-out) | all (every scene, for own data)
 obs_len: 8
 pred_len: 12
 dt: 0.4
