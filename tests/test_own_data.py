@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -131,9 +132,9 @@ def test_evaluate_needs_the_checkpoints_scorer(tmp_path, models):
     assert record["fusion"] == "none" and record["scorer"] is None and record["ade_best_of_20"] is None
 
 
-def test_default_checkpoint_missing_is_a_clear_error():
-    if (REPO / "predictor" / "assets" / "all_scenes.pt").exists():
-        pytest.skip("the shipped model exists")
+def test_default_checkpoint_missing_is_a_clear_error(tmp_path, monkeypatch):
+    from predictor import api
+    monkeypatch.setattr(api, "DEFAULT_CHECKPOINT", tmp_path / "all_scenes.pt")
     with pytest.raises(FileNotFoundError, match="all_scenes.pt does not exist yet"):
         resolve_checkpoint(None)
 
@@ -286,3 +287,55 @@ def test_shipped_scorer_is_found_by_fingerprint(tmp_path, monkeypatch):
     assert api.shipped_scorer(new) == assets / "scorer.pt"
     assert api.shipped_scorer(None) == assets / "scorer.pt"
     assert api.shipped_scorer("no-such-fingerprint") == assets / "scorer.pt"  # the check then names the mismatch
+
+
+def fake_run_dir(root: Path, checkpoint: Path) -> Path:
+    """A stage 2 run directory as Hydra leaves it, around an existing checkpoint."""
+    (root / "checkpoints").mkdir(parents=True)
+    (root / ".hydra").mkdir()
+    shutil.copy(checkpoint, root / "checkpoints" / "best.pt")
+    (root / "metrics.json").write_text(json.dumps({"fold": "zara1", "ade": 0.5, "fde": 1.0}))
+    (root / ".hydra" / "config.yaml").write_text("seed: 0\n")
+    (root / ".hydra" / "overrides.yaml").write_text("- data.fold=zara1\n- predictor.fusion=embed\n")
+    return root
+
+
+def test_exported_model_is_smaller_and_predicts_the_same(tmp_path, models):
+    from pipelines.export_model import main as export_main
+    run_dir = fake_run_dir(tmp_path / "run", models["embed"])
+    export_main([str(run_dir), "zara1_embed", "--out", str(tmp_path / "assets")])
+    slim = tmp_path / "assets" / "zara1_embed.pt"
+    assert slim.stat().st_size < 0.75 * models["embed"].stat().st_size  # optimizer state dropped
+    assert json.loads((tmp_path / "assets" / "zara1_embed.metrics.json").read_text())["ade"] == 0.5
+    config = (tmp_path / "assets" / "zara1_embed.config.yaml").read_text()
+    assert "python -m pipelines.stage2_predict data.fold=zara1 predictor.fusion=embed" in config
+    df = pd.DataFrame(scene_rows(), columns=["frame", "ped", "x", "y"])
+    full = Predictor.load(models["embed"], scorer_path=models["scorer"]).predict(df)
+    exported = Predictor.load(slim, scorer_path=models["scorer"]).predict(df)
+    pd.testing.assert_frame_equal(full, exported)
+
+
+def test_export_refuses_an_unfinished_run(tmp_path):
+    from predictor.export import export_model
+    (tmp_path / "run" / "checkpoints").mkdir(parents=True)
+    with pytest.raises(FileNotFoundError, match="best.pt"):
+        export_model(tmp_path / "run", tmp_path / "out", "x")
+    assert not (tmp_path / "out").exists()
+
+
+SHIPPED = sorted((REPO / "predictor" / "assets").glob("*.pt"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_shipped_models_load_with_their_scorer_and_say_what_they_score(path):
+    predictor = Predictor.load(path)  # the default scorer search must find the one it was trained with
+    metrics = json.loads(path.with_suffix(".metrics.json").read_text())
+    assert {"fold", "ade", "fde", "per_file"} <= set(metrics) and metrics["ade"] < metrics["fde"]
+    assert "python -m pipelines.stage2_predict" in path.with_suffix(".config.yaml").read_text()
+    df = pd.DataFrame(scene_rows(), columns=["frame", "ped", "x", "y"])
+    out = predictor.predict(df)
+    assert len(out) and np.isfinite(out[["x", "y", "sigma_x", "sigma_y"]].to_numpy()).all()
+
+
+def test_shipped_models_stay_light():
+    assert sum(p.stat().st_size for p in (REPO / "predictor" / "assets").glob("*")) < 10e6
