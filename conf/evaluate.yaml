@@ -7,7 +7,7 @@ defaults:
 checkpoint: null       # null = predictor/assets/all_scenes.pt (the shipped model, once it ships)
 seed: 0                # draws of the best-of-N sampled rollouts
 scorer:
-  path: null           # null = attention_rl/assets/scorer.pt; must be the scorer the checkpoint was trained with
+  path: null           # null = the shipped scorer (attention_rl/assets/scorer*.pt) the checkpoint was trained with
   check_fingerprint: true   # refuse a scorer whose weights differ from the checkpoint's record
 eval:
   n_samples: 20        # best-of-N sampled rollouts (second, labelled column)

@@ -12,7 +12,7 @@ plot: false            # a PNG of the last predicted scene beside the output (<o
 device: cpu
 num_threads: 2
 scorer:
-  path: null           # null = attention_rl/assets/scorer.pt; must be the scorer the checkpoint was trained with
+  path: null           # null = the shipped scorer (attention_rl/assets/scorer*.pt) the checkpoint was trained with
   check_fingerprint: true
 
 hydra:

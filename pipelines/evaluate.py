@@ -54,7 +54,7 @@ def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str]:
 
 def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Score the checkpoint on the configured data; returns what metrics.json holds."""
-    from predictor.api import resolve_checkpoint, scorer_for
+    from predictor.api import resolve_checkpoint, scorer_for, shipped_scorer
     from predictor.train import evaluate, load_checkpoint
 
     started = time.perf_counter()
@@ -92,7 +92,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         "n_windows": result["n_windows"], "n_trajectories": result["n_trajectories"],
         "per_file": result["per_file"], "baselines": base,
         "checkpoint": str(checkpoint_path), "checkpoint_epoch": checkpoint.get("epoch"),
-        "scorer": None if scorer is None else str(cfg.scorer.path or "attention_rl/assets/scorer.pt"),
+        "scorer": None if scorer is None else str(cfg.scorer.path
+                                                  or shipped_scorer(checkpoint.get("scorer_fingerprint"))),
         "scorer_fingerprint": checkpoint.get("scorer_fingerprint"),
         "data_dir": str(cfg.data.get("dir")) if kind == "files" else None,
         "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
