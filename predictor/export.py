@@ -52,6 +52,12 @@ def export_model(run_dir: str | os.PathLike, out_dir: str | os.PathLike, name: s
     header = ("# Hydra config of the run that made this model. Its command line was\n"
               "#   python -m pipelines.stage2_predict " + " ".join(
                   line[2:].strip() for line in overrides.splitlines() if line.startswith("- ")) + "\n")
+    fingerprint = checkpoint.get("scorer_fingerprint")
+    if fingerprint is not None:  # scorer.path=null above meant the default scorer of the day: name it
+        from predictor.api import REPO_ROOT, shipped_scorer
+        scorer_file = shipped_scorer(fingerprint)
+        shown = scorer_file.relative_to(REPO_ROOT) if scorer_file.is_relative_to(REPO_ROOT) else scorer_file
+        header += f"# scorer fingerprint {fingerprint} (shipped as {shown} when exported)\n"
     written["config"].write_text(header + files["config"].read_text())
     return written
 
