@@ -22,6 +22,7 @@ rollout so far: the one-step, conditional spread (it does not accumulate over th
 """
 from __future__ import annotations
 
+import functools
 import logging
 import os
 from dataclasses import dataclass, field
@@ -72,10 +73,17 @@ def shipped_scorer(fingerprint: str | None) -> Path:
     shipped model keeps working after the default scorer is replaced; the default one when none matches
     (the fingerprint check then says so)."""
     if fingerprint is not None and DEFAULT_SCORER.parent.is_dir():
-        for candidate in [DEFAULT_SCORER, *sorted(DEFAULT_SCORER.parent.glob("scorer*.pt"))]:
-            if candidate.is_file() and scorer_fingerprint(load_scorer(candidate)) == fingerprint:
+        others = sorted(p for p in DEFAULT_SCORER.parent.glob("scorer*.pt") if p != DEFAULT_SCORER)
+        for candidate in [DEFAULT_SCORER, *others]:
+            if candidate.is_file() and _file_fingerprint(str(candidate), candidate.stat().st_mtime_ns) == fingerprint:
                 return candidate
     return DEFAULT_SCORER
+
+
+@functools.lru_cache(maxsize=16)
+def _file_fingerprint(path: str, mtime_ns: int) -> str:
+    """A scorer file's fingerprint, read once per file version (a run asks for it several times)."""
+    return scorer_fingerprint(load_scorer(path))
 
 
 def scorer_for(checkpoint: dict[str, Any], model: SocialLSTM, scorer_path: str | os.PathLike | None = None,

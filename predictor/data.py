@@ -149,15 +149,13 @@ def split_files(root: str | os.PathLike, fold: str, split: str) -> list[Path]:
     if split not in SPLITS:
         raise ValueError(f"split={split!r} is not one of {list(SPLITS)}")
     root = Path(root)
-    if fold == ALL_SCENES:
-        split = "val" if split == "test" else split
-        spec = {"test": [], "exclude": []}
-    else:
-        spec = FOLDS[fold]
+    if fold == ALL_SCENES and split == "test":
+        split = "val"  # no held-out scene (see ALL_SCENES)
     if split == "test":
-        paths = [root / "all_data" / f"{stem}.txt" for stem in spec["test"]]
+        paths = [root / "all_data" / f"{stem}.txt" for stem in FOLDS[fold]["test"]]
     else:
-        paths = [root / split / f"{stem}_{split}.txt" for stem in RECORDINGS if stem not in spec["exclude"]]
+        exclude = FOLDS[fold]["exclude"] if fold in FOLDS else []
+        paths = [root / split / f"{stem}_{split}.txt" for stem in RECORDINGS if stem not in exclude]
     missing = [str(p) for p in paths if not p.is_file()]
     if missing:
         raise FileNotFoundError(f"fold {fold!r} split {split!r}: missing files {missing}")

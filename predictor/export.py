@@ -13,8 +13,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from attention_rl.scorer import atomic_torch_save, checked_torch_load
-from predictor.train import CheckpointError, load_checkpoint
+from attention_rl.scorer import atomic_torch_save
+from predictor.train import load_checkpoint
 
 # Fields of a training checkpoint that a shipped model keeps; the rest only serves resume=true.
 KEPT_FIELDS = ("format_version", "model_config", "train_config", "model", "epoch", "history", "best_val_ade",
@@ -38,8 +38,7 @@ def export_model(run_dir: str | os.PathLike, out_dir: str | os.PathLike, name: s
     if not name or any(sep in name for sep in ("/", "\\")) or name.startswith("."):
         raise ValueError(f"name={name!r} must be a plain file stem")
     files = run_files(run_dir)
-    load_checkpoint(files["checkpoint"])  # refuses a broken or foreign file before anything is written
-    checkpoint = checked_torch_load(files["checkpoint"], CheckpointError, "stage 2 checkpoint")
+    _, checkpoint = load_checkpoint(files["checkpoint"])  # refuses a broken or foreign file first
     slim: dict[str, Any] = {key: checkpoint[key] for key in KEPT_FIELDS if key in checkpoint}
     metrics = json.loads(files["metrics"].read_text())
     out_dir = Path(out_dir)
