@@ -1,7 +1,8 @@
-"""Turn a stage 2 sweep directory into the results tables (markdown + CSV) and comparison plots.
+"""Turn a sweep directory into the results tables (markdown + CSV) and comparison plots.
 
-Usage: ``python -m pipelines.report DIR [--out OUT]``.  Every ``metrics.json`` below DIR is one run
-(one fold, model, fusion and seed).  Baselines come from dedicated ``predictor=constant_velocity`` /
+Usage: ``python -m pipelines.report DIR [--out OUT]``.  Every ``metrics.json`` below DIR is one stage 2
+run (one fold, model, fusion and seed); every ``stage1_metrics.json`` is one stage 1 run, tabled by
+``pipelines.report_stage1``.  Baselines come from dedicated ``predictor=constant_velocity`` /
 ``predictor=linear`` runs when the sweep has them, otherwise from the ``baselines`` block that every
 Social-LSTM run writes for the very same windows.
 """
@@ -15,6 +16,8 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+
+from pipelines.report_stage1 import Stage1ReportError, find_stage1_runs, make_stage1_report
 
 FOLD_ORDER = ["eth", "hotel", "univ", "zara1", "zara2"]
 FOLD_LABELS = {"eth": "ETH", "hotel": "HOTEL", "univ": "UNIV", "zara1": "ZARA1", "zara2": "ZARA2"}
@@ -230,13 +233,35 @@ def make_report(sweep_dir: Path, out_dir: Path | None = None) -> dict[str, Path]
     """Write results.md, results_*.csv and comparison plots; returns the written paths."""
     sweep_dir = Path(sweep_dir)
     out_dir = Path(out_dir) if out_dir else sweep_dir / "report"
+    has_stage2 = any(sweep_dir.rglob("metrics.json"))
+    stage1_paths = find_stage1_runs(sweep_dir)
+    if not has_stage2 and not stage1_paths:
+        raise ReportError(f"{sweep_dir}: no metrics.json (stage 2) or stage1_metrics.json (stage 1) found "
+                          f"below this directory")
     out_dir.mkdir(parents=True, exist_ok=True)
-    runs = collect_runs(sweep_dir)
     written: dict[str, Path] = {}
+    sections = [f"# Results of {sweep_dir}", ""]
+    if stage1_paths:
+        try:
+            markdown, stage1_written = make_stage1_report(sweep_dir, out_dir)
+        except Stage1ReportError as error:
+            raise ReportError(str(error)) from error
+        sections.append(markdown)
+        written.update(stage1_written)
+    if has_stage2:
+        sections += _stage2_sections(sweep_dir, out_dir, written)
+    markdown_path = out_dir / "results.md"
+    markdown_path.write_text("\n".join(sections))
+    written["markdown"] = markdown_path
+    return written
+
+
+def _stage2_sections(sweep_dir: Path, out_dir: Path, written: dict[str, Path]) -> list[str]:
+    """The stage 2 tables and plots (five folds and the paper's six rows, deterministic and best-of-20)."""
+    runs = collect_runs(sweep_dir)
     runs.to_csv(out_dir / "runs.csv", index=False)
     written["runs"] = out_dir / "runs.csv"
-    sections = [f"# Results of {sweep_dir}", "",
-                "ADE / FDE in meters; deterministic rollout (Gaussian mean); mean ± std over seeds.", ""]
+    sections = ["ADE / FDE in meters; deterministic rollout (Gaussian mean); mean ± std over seeds.", ""]
     for metric_pair, suffix, note in (
         (("ade", "fde"), "", "deterministic"),
         (("ade_best_of_20", "fde_best_of_20"), "_best_of_20",
@@ -255,10 +280,7 @@ def make_report(sweep_dir: Path, out_dir: Path | None = None) -> dict[str, Path]
             plot_path = out_dir / f"comparison_{name}{suffix}.png"
             plot_comparison(table, plot_path, f"{title.split(' (')[0]} ({note.split(' (')[0]})")
             written[f"plot_{name}{suffix}"] = plot_path
-    markdown_path = out_dir / "results.md"
-    markdown_path.write_text("\n".join(sections))
-    written["markdown"] = markdown_path
-    return written
+    return sections
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -126,6 +126,35 @@ def settings_from_config(cfg: DictConfig) -> Stage1Settings:
     )
 
 
+@dataclasses.dataclass
+class RunClock:
+    """Wall time of one run across resumes: the seconds earlier processes had checkpointed plus this
+    process's own. Work done after a process's last checkpoint is redone on resume, so it is not counted."""
+
+    before: float = 0.0
+    started: float = dataclasses.field(default_factory=time.perf_counter)
+    resumed: bool = False
+
+    def elapsed(self) -> float:
+        return self.before + time.perf_counter() - self.started
+
+    def this_process(self) -> float:
+        return time.perf_counter() - self.started
+
+    def continue_from(self, state: dict[str, Any]) -> None:
+        """Checkpoints written before this field existed carry no time: this run then counts from zero."""
+        self.before = float(state.get("elapsed_seconds", 0.0))
+        self.resumed = True
+
+
+def schedule_of(settings: Stage1Settings) -> dict[str, int]:
+    """How much training a run had: the report keeps runs of different schedules apart."""
+    schedule = {"imitation_episodes": settings.imitation.episodes, "imitation_epochs": settings.imitation.epochs}
+    if settings.rl is not None:
+        return schedule | {"rl_episodes": settings.rl.episodes}
+    return schedule | {"dqn_timesteps": settings.dqn.total_timesteps}
+
+
 def make_env(settings: Stage1Settings, render: bool = False) -> CrowdEnv:
     return CrowdEnv(dataclasses.replace(settings.env), render_mode="rgb_array" if render else None)
 
@@ -180,7 +209,7 @@ def restore(path: Path, what: str, apply: Any) -> None:
 # imitation (checkpointed as one unit: demonstrations are cheap to redo, but we keep them anyway)
 # ------------------------------------------------------------------------------------------------
 def imitation_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, ckpt_dir: Path,
-                    logger: Any) -> tuple[Any, dict[str, Any]]:
+                    logger: Any, clock: RunClock) -> tuple[Any, dict[str, Any]]:
     path = ckpt_dir / "imitation.pt"
     from attention_rl.memory import ReplayMemory
 
@@ -190,6 +219,7 @@ def imitation_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, 
         memory = ReplayMemory(capacity, settings.env.max_humans)
         restore(path, "the network and replay memory",
                 lambda: (net.load_state_dict(state["net"]), memory.load_state_dict(state["memory"])))
+        clock.continue_from(state)
         log.info("resume: imitation restored from %s", path)
         return memory, dict(state["summary"])
     log.info("imitation: %d ORCA demonstrations, %d epochs", settings.imitation.episodes, settings.imitation.epochs)
@@ -198,7 +228,8 @@ def imitation_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, 
                "demo_stats": {k: float(v) for k, v in result.demo_stats.items()},
                "seconds_collect": result.seconds_collect, "seconds_train": result.seconds_train}
     atomic_torch_save({**checkpoint_header(settings, net), "net": net.state_dict(),
-                       "memory": result.memory.state_dict(), "summary": summary}, path)
+                       "memory": result.memory.state_dict(), "summary": summary,
+                       "elapsed_seconds": clock.elapsed()}, path)
     log.info("imitation done: final loss %.5f, demos %s", result.epoch_losses[-1], summary["demo_stats"])
     return result.memory, summary
 
@@ -212,7 +243,7 @@ def validation_seeds_config(settings: Stage1Settings) -> EvalConfig:
 
 
 def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: ValueNetwork, memory: Any,
-             run_dir: Path, ckpt_dir: Path, logger: Any) -> tuple[RLTrainer, list[dict[str, Any]]]:
+             run_dir: Path, ckpt_dir: Path, logger: Any, clock: RunClock) -> tuple[RLTrainer, list[dict[str, Any]]]:
     cfg = settings.rl
     trainer = RLTrainer(env, net, cfg, memory=memory, logger=logger)
     rl_ckpt = ckpt_dir / "rl.pt"
@@ -224,6 +255,7 @@ def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: V
                                                            "memory", "history"))
         restore(rl_ckpt, "the RL trainer", lambda: trainer.load_state_dict(state))
         validations = list(state.get("validations", []))
+        clock.continue_from(state)
         log.info("resume: RL continues at episode %d of %d", trainer.episode, cfg.episodes)
     else:
         trainer.update_target()  # the target starts from the imitation network
@@ -231,6 +263,7 @@ def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: V
     def save() -> None:
         state = trainer.state_dict() | checkpoint_header(settings, net)
         state["validations"] = validations
+        state["elapsed_seconds"] = clock.elapsed()
         atomic_torch_save(state, rl_ckpt)
         write_history(trainer.history, run_dir / "metrics.csv")
         pd.DataFrame(validations).to_csv(validation_path, index=False)
@@ -330,14 +363,17 @@ def write_history(history: list[dict[str, Any]], path: Path) -> None:
 # SB3 DQN (second algorithm)
 # ------------------------------------------------------------------------------------------------
 def dqn_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, cfg: DictConfig, run_dir: Path,
-              ckpt_dir: Path, logger: Any) -> Any:
+              ckpt_dir: Path, logger: Any, clock: RunClock) -> Any:
     from stable_baselines3 import DQN
     from stable_baselines3.common.callbacks import CheckpointCallback
 
     from attention_rl.sb3_dqn import make_dqn
 
     zip_path = ckpt_dir / "dqn_last.zip"
+    clock_path = ckpt_dir / "dqn_elapsed.json"  # SB3's zip has no room for our wall clock
     if settings.resume and zip_path.exists():
+        if clock_path.exists():
+            clock.continue_from(json.loads(clock_path.read_text()))
         model = DQN.load(zip_path, env=env, device="cpu")
         buffer_path = ckpt_dir / "dqn_replay_buffer.pkl"
         if buffer_path.exists():
@@ -358,6 +394,9 @@ def dqn_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, cfg: D
                 tmp.replace(zip_path)
                 self.model.save_replay_buffer(ckpt_dir / "dqn_replay_buffer.tmp.pkl")
                 (ckpt_dir / "dqn_replay_buffer.tmp.pkl").replace(ckpt_dir / "dqn_replay_buffer.pkl")
+                clock_tmp = clock_path.with_suffix(".tmp")
+                clock_tmp.write_text(json.dumps({"elapsed_seconds": clock.elapsed()}))
+                clock_tmp.replace(clock_path)
             return True
 
     remaining = settings.dqn.total_timesteps - model.num_timesteps
@@ -437,20 +476,20 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     seed_everything(settings.seed)
     set_threads(settings.num_threads)
-    started = time.perf_counter()
+    clock = RunClock()
 
     env = make_env(settings)
     env.action_space.seed(settings.seed)
     eval_env = make_env(settings)
     net = make_network(settings)
     logger = make_logger(run_dir / "logs")
-    memory, imitation_summary = imitation_phase(settings, env, net, ckpt_dir, logger)
+    memory, imitation_summary = imitation_phase(settings, env, net, ckpt_dir, logger, clock)
 
     gamma = settings.rl.gamma if settings.rl else settings.dqn.gamma
     selected_episode = None
     spread: dict[str, float] = {}
     if settings.algo == "sarl":
-        trainer, validation_rows = rl_phase(settings, env, eval_env, net, memory, run_dir, ckpt_dir, logger)
+        trainer, validation_rows = rl_phase(settings, env, eval_env, net, memory, run_dir, ckpt_dir, logger, clock)
         selected_episode = select_best_network(net, ckpt_dir) if settings.select_best else None
         if selected_episode is not None:
             log.info("testing and exporting the best validated network (RL episode %d)", selected_episode)
@@ -466,7 +505,7 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     else:
         from attention_rl.sb3_dqn import dqn_policy, dqn_scorer
 
-        model = dqn_phase(settings, env, net, cfg, run_dir, ckpt_dir, logger)
+        model = dqn_phase(settings, env, net, cfg, run_dir, ckpt_dir, logger, clock)
         policy = dqn_policy(model)
         scorer_source = dqn_scorer(model)
         history, validations = pd.DataFrame(), pd.DataFrame()
@@ -481,8 +520,11 @@ def main(cfg: DictConfig) -> dict[str, Any]:
                "scenario": settings.env.scenario, "human_num": settings.env.human_num,
                "test": {name: {k: (float(v) if isinstance(v, (int, float, np.number)) else v)
                                for k, v in row.items()} for name, row in summary.to_dict("index").items()},
-               "imitation": imitation_summary, "wall_seconds": time.perf_counter() - started,
-               "selected_episode": selected_episode, "attention": spread}
+               "imitation": imitation_summary,
+               # across resumes; the second figure is this process alone
+               "wall_seconds": clock.elapsed(), "wall_seconds_this_process": clock.this_process(),
+               "resumed": clock.resumed,
+               "selected_episode": selected_episode, "attention": spread, "schedule": schedule_of(settings)}
     provenance = {"config": OmegaConf.to_container(cfg, resolve=True), "code_revision": code_revision(),
                   "training_metrics": metrics}
     export_scorer(scorer_source, run_dir / "scorer.pt", provenance)

@@ -90,7 +90,8 @@ def runs(tmp_path_factory):
                     ckpt = torch.load(io.BytesIO((r.run_dir / rel).read_bytes()), weights_only=True)
                     killed[name] = {"was_running": was_running, "returncode": r.proc.returncode,
                                     "csv": read_csv_text(r.run_dir / "metrics.csv"),
-                                    "at": int(ckpt.get("episode", ckpt.get("epoch", -1)))}
+                                    "at": int(ckpt.get("episode", ckpt.get("epoch", -1))),
+                                    "elapsed": ckpt.get("elapsed_seconds")}
                     r.start(["resume=true"])
                 elif not r.running():
                     pytest.fail(f"{name} ended before writing {rel}:\n{r.tail()}")
@@ -145,6 +146,28 @@ def test_stage1_killed_run_resumes_to_the_full_episode_count(runs):
     validation = pd.read_csv(run_dir / "validation.csv")
     assert validation["episode"].tolist() == [4, 8]
     assert (run_dir / "scorer.pt").is_file()
+    # wall time counts across the kill: the seconds the checkpoint held plus the resumed process's own
+    record = json.loads((run_dir / "stage1_metrics.json").read_text())
+    assert record["resumed"] is True and killed["elapsed"] > 0
+    assert record["wall_seconds"] == pytest.approx(killed["elapsed"] + record["wall_seconds_this_process"], abs=1e-2)
+    reference = json.loads((runs["runs"]["s1_ref"] / "stage1_metrics.json").read_text())
+    assert reference["resumed"] is False
+    assert reference["wall_seconds"] == pytest.approx(reference["wall_seconds_this_process"], abs=1e-2)
+
+
+def test_report_tables_the_real_stage1_runs(runs, tmp_path):
+    """The report reads what stage 1 really writes: three runs of one setting and schedule (seed 0 twice,
+    seed 1 once), the trained policy and the demonstrator, and the validation curves."""
+    from pipelines.report_stage1 import make_stage1_report
+
+    root = runs["runs"]["s1_ref"].parent
+    markdown, written = make_stage1_report(root, tmp_path)
+    table = pd.read_csv(written["stage1_results"])
+    assert list(table.policy) == ["sarl", "orca_demonstrator"]
+    assert set(table.n_runs) == {3} and set(table.seeds) == {"0,1"}
+    assert set(table.schedule) == {f"10 demos x 2 epochs, {RL_EPISODES} RL episodes"}
+    assert written["plot_stage1_validation"].stat().st_size > 0
+    assert "circle_crossing" in markdown
 
 
 def test_stage1_resumed_run_equals_the_uninterrupted_run(runs):
