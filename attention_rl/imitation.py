@@ -124,6 +124,7 @@ def episode_seed(base_seed: int, index: int, stream: int = 0) -> int:
 DEMO_STREAM = 1  # seed streams: demonstrations, RL episodes, evaluation never share scenes
 RL_STREAM = 2
 EVAL_STREAM = 3
+DISTILL_STREAM = 4  # states whose look-ahead values warm-start SB3 DQN's Q head
 
 
 def collect_demonstrations(env: Any, episodes: int, memory: ReplayMemory, gamma: float, seed: int = 0,

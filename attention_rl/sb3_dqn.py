@@ -2,7 +2,11 @@
 
 The Q network is ``AttentionExtractor -> MLP(net_arch) -> 81 Q values``; its scorer is
 warm-started from the imitation network's scorer (state dict copied into both the online and
-the target Q network), so both algorithms start from the same attention.
+the target Q network), so both algorithms start from the same attention. With
+``warm_start_q_episodes > 0`` the whole Q network is then regressed on the imitation network's
+one-step look-ahead values r + gamma V(s') of all 81 actions (:func:`distill_lookahead_q`), on the
+states its greedy policy visits: DQN then starts from the policy SARL starts from, instead of a
+random Q head that only 81-way epsilon-greedy exploration could fix.
 SB3's gamma is per step: the config's gamma (per meter at v_pref, CrowdNav's convention) is
 converted to ``gamma ** (dt * v_pref)``.
 """
@@ -18,7 +22,7 @@ from stable_baselines3 import DQN
 from stable_baselines3.common.logger import Logger
 
 from attention_rl.features import FeatureSpec
-from attention_rl.imitation import env_time_step, step_discount
+from attention_rl.imitation import DISTILL_STREAM, env_time_step, episode_seed, step_discount
 from attention_rl.networks import (
     DEFAULT_ATTENTION,
     DEFAULT_MLP1,
@@ -46,6 +50,10 @@ class DQNConfig:
     exploration_initial_eps: float = 0.5
     exploration_final_eps: float = 0.1
     max_grad_norm: float = 10.0
+    warm_start_q_episodes: int = 0  # episodes of look-ahead targets for the Q head (0: scorer only)
+    warm_start_q_epochs: int = 20
+    warm_start_q_lr: float = 1e-3
+    warm_start_q_centered_weight: float = 100.0  # weight of the per-action offsets (distill_loss)
     net_arch: tuple[int, ...] = (150, 100, 100)
     mlp1_dims: tuple[int, ...] = DEFAULT_MLP1
     mlp2_dims: tuple[int, ...] = DEFAULT_MLP2
@@ -94,6 +102,71 @@ def make_dqn(env: Any, config: DQNConfig = DQNConfig(), warm_start: Any = None,
         for q in (model.q_net, model.q_net_target):
             q.features_extractor.scorer.load_state_dict(state)
     return model
+
+
+def collect_lookahead_targets(env: Any, net: ValueNetwork, gamma: float, episodes: int, seed: int
+                              ) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, float]]:
+    """The states of ``episodes`` greedy look-ahead episodes of ``net`` and, for each, the (81,) values
+    r + gamma V(s') of every action (the exact quantity SARL's greedy policy maximises)."""
+    from attention_rl.rl import greedy_action, lookahead_q
+
+    observations: dict[str, list[np.ndarray]] = {}
+    targets: list[np.ndarray] = []
+    events: dict[str, int] = {}
+    was_training = net.training
+    net.eval()
+    for index in range(episodes):
+        obs, _ = env.reset(seed=episode_seed(seed, index, DISTILL_STREAM))
+        done = False
+        while not done:
+            q = lookahead_q(env, net, obs, gamma)
+            for key, value in obs.items():
+                observations.setdefault(key, []).append(np.asarray(value, np.float32))
+            targets.append(q.astype(np.float32))
+            obs, _, terminated, truncated, info = env.step(int(np.argmax(q)))
+            done = terminated or truncated
+        event = str(info.get("event", "timeout"))
+        events[event] = events.get(event, 0) + 1
+    net.train(was_training)
+    stats = {"episodes": float(episodes), "states": float(len(targets)),
+             **{f"{k}_rate": v / max(episodes, 1) for k, v in events.items()}}
+    return {k: np.stack(v) for k, v in observations.items()}, np.stack(targets), stats
+
+
+def distill_loss(q: torch.Tensor, target: torch.Tensor, centered_weight: float) -> torch.Tensor:
+    """MSE split into the state's mean value and each action's offset from it, the offsets weighted by
+    ``centered_weight``: neighbouring actions differ by ~1e-2 in value, so a plain MSE that fits the
+    state value well can still rank the actions, hence the greedy action, at random."""
+    q_mean, t_mean = q.mean(-1, keepdim=True), target.mean(-1, keepdim=True)
+    level = torch.nn.functional.mse_loss(q_mean, t_mean)
+    offsets = torch.nn.functional.mse_loss(q - q_mean, target - t_mean)
+    return level + centered_weight * offsets
+
+
+def distill_lookahead_q(model: DQN, observations: Mapping[str, np.ndarray], targets: np.ndarray, epochs: int,
+                        lr: float, batch_size: int, seed: int, centered_weight: float = 1.0) -> list[float]:
+    """Regress the DQN's online Q network on look-ahead targets (:func:`distill_loss`), then copy it
+    into the target network; returns the mean loss of each epoch."""
+    q_net = model.q_net
+    optimizer = torch.optim.Adam(q_net.parameters(), lr=lr)
+    obs_t = {k: torch.as_tensor(v) for k, v in observations.items()}
+    target_t = torch.as_tensor(targets)
+    generator = torch.Generator().manual_seed(int(seed))
+    losses = []
+    q_net.train()
+    for _ in range(epochs):
+        order = torch.randperm(len(target_t), generator=generator)
+        total = 0.0
+        for start in range(0, len(order), batch_size):
+            idx = order[start:start + batch_size]
+            loss = distill_loss(q_net({k: v[idx] for k, v in obs_t.items()}), target_t[idx], centered_weight)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            total += loss.item() * len(idx)
+        losses.append(total / len(order))
+    model.q_net_target.load_state_dict(q_net.state_dict())
+    return losses
 
 
 def train_dqn(env: Any, config: DQNConfig = DQNConfig(), warm_start: Any = None, logger: Logger | None = None,

@@ -112,6 +112,10 @@ def settings_from_config(cfg: DictConfig) -> Stage1Settings:
         dqn = build(DQNConfig, dqn_values | {"seed": seed}, "algo.dqn")
         require_int({"total_timesteps": dqn.total_timesteps, "batch_size": dqn.batch_size,
                      "checkpoint_every_steps": every_steps}, "algo.dqn")
+        require_int({"warm_start_q_episodes": dqn.warm_start_q_episodes}, "algo.dqn", minimum=0)
+        require_int({"warm_start_q_epochs": dqn.warm_start_q_epochs}, "algo.dqn")
+        require_positive({"warm_start_q_lr": dqn.warm_start_q_lr, "learning_rate": dqn.learning_rate,
+                          "warm_start_q_centered_weight": dqn.warm_start_q_centered_weight}, "algo.dqn")
     require_int({"every_episodes": cfg.eval.every_episodes, "val_episodes": cfg.eval.val_episodes,
                  "test_episodes": cfg.eval.test_episodes}, "eval")
     threads = cfg.get("num_threads", 1)
@@ -362,6 +366,28 @@ def write_history(history: list[dict[str, Any]], path: Path) -> None:
 # ------------------------------------------------------------------------------------------------
 # SB3 DQN (second algorithm)
 # ------------------------------------------------------------------------------------------------
+def warm_start_q(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, model: Any, run_dir: Path) -> None:
+    """Regress DQN's Q network on the imitation network's look-ahead values (attention_rl.sb3_dqn)."""
+    from attention_rl.sb3_dqn import collect_lookahead_targets, distill_lookahead_q
+
+    dqn = settings.dqn
+    log.info("DQN warm start: look-ahead targets of %d greedy episodes, %d epochs", dqn.warm_start_q_episodes,
+             dqn.warm_start_q_epochs)
+    started = time.perf_counter()
+    observations, targets, stats = collect_lookahead_targets(env, net, dqn.gamma, dqn.warm_start_q_episodes,
+                                                             settings.seed)
+    losses = distill_lookahead_q(model, observations, targets, dqn.warm_start_q_epochs, dqn.warm_start_q_lr,
+                                 dqn.batch_size, settings.seed, dqn.warm_start_q_centered_weight)
+    with torch.no_grad():
+        greedy = model.q_net({k: torch.as_tensor(v) for k, v in observations.items()}).argmax(-1).numpy()
+    record = {"greedy_episodes": stats, "epoch_losses": losses, "seconds": time.perf_counter() - started,
+              # how often the distilled Q picks the look-ahead's own action on the states it was fit to
+              "action_agreement": float((greedy == targets.argmax(-1)).mean())}
+    (run_dir / "dqn_warm_start.json").write_text(json.dumps(record, indent=2))
+    log.info("DQN warm start done: %d states, loss %.5f -> %.5f, action agreement %.3f, greedy success %.3f",
+             int(stats["states"]), losses[0], losses[-1], record["action_agreement"], stats.get("success_rate", 0.0))
+
+
 def dqn_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, cfg: DictConfig, run_dir: Path,
               ckpt_dir: Path, logger: Any, clock: RunClock) -> Any:
     from stable_baselines3 import DQN
@@ -381,6 +407,8 @@ def dqn_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, cfg: D
         log.info("resume: DQN continues at step %d of %d", model.num_timesteps, settings.dqn.total_timesteps)
     else:
         model = make_dqn(env, settings.dqn, warm_start=net, spec=settings.spec)
+        if settings.dqn.warm_start_q_episodes > 0:
+            warm_start_q(settings, env, net, model, run_dir)
     model.set_logger(logger)
     every = int(cfg.algo.dqn.get("checkpoint_every_steps", 10_000))
 

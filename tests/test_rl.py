@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from attention_rl.evaluate import EvalConfig, evaluate_value_network, markdown_table
-from attention_rl.imitation import ImitationConfig, run_imitation, step_discount
+from attention_rl.imitation import DISTILL_STREAM, ImitationConfig, episode_seed, run_imitation, step_discount
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
 from attention_rl.obs import observation_features
@@ -201,6 +201,52 @@ def test_sb3_dqn_warm_start_and_tiny_learn():
     obs, _ = env.reset(seed=0)
     assert 0 <= dqn_policy(model)(env, obs) < 81
     assert dqn_scorer(model) is model.q_net.features_extractor.scorer
+
+
+def test_distill_loss_splits_mse_into_state_level_and_action_offsets():
+    from attention_rl.sb3_dqn import distill_loss
+
+    gen = torch.Generator().manual_seed(0)
+    q, target = torch.randn(7, 81, generator=gen), torch.randn(7, 81, generator=gen)
+    # weight 1: exactly the plain MSE over all actions (the two parts are orthogonal)
+    assert distill_loss(q, target, 1.0) == pytest.approx(float(((q - target) ** 2).mean()), rel=1e-5)
+    # shifting every action of a state by the same amount changes the level term only
+    shifted = q + torch.arange(7.0)[:, None]
+    offsets = float((((q - q.mean(-1, keepdim=True)) - (target - target.mean(-1, keepdim=True))) ** 2).mean())
+    level = float(((shifted.mean(-1) - target.mean(-1)) ** 2).mean())
+    assert distill_loss(shifted, target, 10.0) == pytest.approx(level + 10.0 * offsets, rel=1e-5)
+
+
+def test_dqn_q_warm_start_fits_the_lookahead_values():
+    """The Q network regressed on r + gamma V(s') of every action: targets equal lookahead_q at the
+    visited states, the fit improves, the target network is a copy, and the greedy actions agree more
+    often than the random head's."""
+    from attention_rl.sb3_dqn import DQNConfig, collect_lookahead_targets, distill_lookahead_q, make_dqn
+
+    env = make_env()
+    torch.manual_seed(0)
+    net = ValueNetwork(**SMALL)
+    cfg = DQNConfig(net_arch=(32, 32), mlp1_dims=(32, 32), mlp2_dims=(32, 16), attention_dims=(32, 1))
+    model = make_dqn(env, cfg, warm_start=net)
+    observations, targets, stats = collect_lookahead_targets(env, net, 0.9, episodes=2, seed=0)
+    n = len(targets)
+    assert targets.shape == (n, 81) and stats["states"] == n and observations["ego"].shape[0] == n
+    env.reset(seed=episode_seed(0, 0, DISTILL_STREAM))  # the first state collected
+    first = {k: v[0] for k, v in observations.items()}
+    np.testing.assert_allclose(targets[0], lookahead_q(env, net, first, 0.9), rtol=1e-5, atol=1e-6)
+
+    def agreement() -> float:
+        with torch.no_grad():
+            q = model.q_net({k: torch.as_tensor(v) for k, v in observations.items()})
+        return float((q.argmax(-1).numpy() == targets.argmax(-1)).mean())
+
+    before = agreement()
+    losses = distill_lookahead_q(model, observations, targets, epochs=200, lr=3e-3, batch_size=16, seed=0,
+                                 centered_weight=100.0)
+    assert losses[-1] < 0.01 * losses[0]
+    assert agreement() >= 0.75 > before
+    for k, v in model.q_net.state_dict().items():
+        assert torch.equal(model.q_net_target.state_dict()[k], v)
 
 
 def test_stored_features_and_cached_td_targets_match_recomputation():

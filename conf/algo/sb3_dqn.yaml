@@ -24,5 +24,9 @@ dqn:
   exploration_initial_eps: 0.5
   exploration_final_eps: 0.1
   max_grad_norm: 10.0
+  warm_start_q_episodes: 300   # regress the Q network on the imitation network's look-ahead values first (0: off)
+  warm_start_q_epochs: 40
+  warm_start_q_lr: 0.001
+  warm_start_q_centered_weight: 100.0  # the actions' offsets from the state's mean value count 100x (ranking)
   net_arch: [150, 100, 100]
   checkpoint_every_steps: 10000

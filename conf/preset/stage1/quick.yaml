@@ -16,6 +16,8 @@ algo:
     learning_starts: 200
     target_update_interval: 200
     checkpoint_every_steps: 500
+    warm_start_q_episodes: 10
+    warm_start_q_epochs: 10
 eval:
   every_episodes: 20
   val_episodes: 10
