@@ -258,8 +258,8 @@ def test_stage1_rl_divergence_stops_before_the_checkpoint(tmp_path, monkeypatch)
     ckpt_dir = tmp_path / "checkpoints"
     with pytest.raises(TrainingDivergedError, match="non-finite TD loss nan at RL episode 3"):
         stage1_rl.rl_phase(settings, stage1_rl.make_env(settings), stage1_rl.make_env(settings), net, None,
-                           tmp_path, ckpt_dir, make_logger(None))
+                           tmp_path, ckpt_dir, make_logger(None), stage1_rl.RunClock())
     state = torch.load(ckpt_dir / "rl.pt", weights_only=True)
-    assert state["episode"] == 2
+    assert state["episode"] == 2 and state["elapsed_seconds"] > 0
     assert all(torch.isfinite(v).all() for v in state["net"].values())
     assert pd.read_csv(tmp_path / "metrics.csv")["episode"].tolist() == [1, 2]
