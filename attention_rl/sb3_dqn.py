@@ -50,8 +50,8 @@ class DQNConfig:
     exploration_initial_eps: float = 0.5
     exploration_final_eps: float = 0.1
     max_grad_norm: float = 10.0
-    warm_start_q_episodes: int = 0  # episodes of look-ahead targets for the Q head (0: scorer only)
-    warm_start_q_epochs: int = 20
+    warm_start_q_episodes: int = 300  # episodes of look-ahead targets for the Q network (0: scorer only)
+    warm_start_q_epochs: int = 40
     warm_start_q_lr: float = 1e-3
     warm_start_q_centered_weight: float = 100.0  # weight of the per-action offsets (distill_loss)
     net_arch: tuple[int, ...] = (150, 100, 100)
@@ -108,7 +108,7 @@ def collect_lookahead_targets(env: Any, net: ValueNetwork, gamma: float, episode
                               ) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, float]]:
     """The states of ``episodes`` greedy look-ahead episodes of ``net`` and, for each, the (81,) values
     r + gamma V(s') of every action (the exact quantity SARL's greedy policy maximises)."""
-    from attention_rl.rl import greedy_action, lookahead_q
+    from attention_rl.rl import lookahead_q
 
     observations: dict[str, list[np.ndarray]] = {}
     targets: list[np.ndarray] = []
@@ -144,7 +144,7 @@ def distill_loss(q: torch.Tensor, target: torch.Tensor, centered_weight: float) 
 
 
 def distill_lookahead_q(model: DQN, observations: Mapping[str, np.ndarray], targets: np.ndarray, epochs: int,
-                        lr: float, batch_size: int, seed: int, centered_weight: float = 1.0) -> list[float]:
+                        lr: float, batch_size: int, seed: int, centered_weight: float) -> list[float]:
     """Regress the DQN's online Q network on look-ahead targets (:func:`distill_loss`), then copy it
     into the target network; returns the mean loss of each epoch."""
     q_net = model.q_net
@@ -167,6 +167,13 @@ def distill_lookahead_q(model: DQN, observations: Mapping[str, np.ndarray], targ
         losses.append(total / len(order))
     model.q_net_target.load_state_dict(q_net.state_dict())
     return losses
+
+
+def action_agreement(model: DQN, observations: Mapping[str, np.ndarray], targets: np.ndarray) -> float:
+    """How often the DQN's greedy action is the look-ahead's own (argmax of ``targets``) on these states."""
+    with torch.no_grad():
+        q = model.q_net({k: torch.as_tensor(v) for k, v in observations.items()})
+    return float((q.argmax(-1).numpy() == targets.argmax(-1)).mean())
 
 
 def train_dqn(env: Any, config: DQNConfig = DQNConfig(), warm_start: Any = None, logger: Logger | None = None,

@@ -133,25 +133,24 @@ def stage1_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def plot_validation_curves(paths: list[Path], out_path: Path) -> bool:
-    """Validation success and collision rate against RL episode, one line per run (its validation.csv
-    beside its stage1_metrics.json); False when no run has one (e.g. SB3 DQN runs)."""
+def plot_validation_curves(runs: pd.DataFrame, out_path: Path) -> bool:
+    """Validation success and collision rate against RL episode, one line per run of ``runs`` (its
+    validation.csv beside its stage1_metrics.json); False when no run has one (e.g. SB3 DQN runs)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     curves = []
-    for path in paths:
-        csv = path.parent / "validation.csv"
+    for _, run in runs.drop_duplicates("source").iterrows():
+        csv = Path(run["source"]).parent / "validation.csv"
         if not csv.exists() or csv.stat().st_size == 0:
             continue
         frame = pd.read_csv(csv)
         if frame.empty or "episode" not in frame:
             continue
-        record = json.loads(path.read_text())
-        ego = "visible" if record["ego_visible"] else "invisible"
-        curves.append((f"{record['scenario']} {ego} seed {record['seed']}", frame))
+        ego = "visible" if run["ego_visible"] else "invisible"
+        curves.append((f"{run['scenario']} {ego} seed {run['seed']}", frame))
     if not curves:
         return False
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
@@ -177,6 +176,6 @@ def make_stage1_report(sweep_dir: Path, out_dir: Path) -> tuple[str, dict[str, P
     runs.to_csv(written["stage1_runs"], index=False)
     table.to_csv(written["stage1_results"], index=False)
     plot_path = out_dir / "stage1_validation.png"
-    if plot_validation_curves(find_stage1_runs(sweep_dir), plot_path):
+    if plot_validation_curves(runs, plot_path):
         written["plot_stage1_validation"] = plot_path
     return stage1_markdown(table), written

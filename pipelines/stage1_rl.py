@@ -368,7 +368,7 @@ def write_history(history: list[dict[str, Any]], path: Path) -> None:
 # ------------------------------------------------------------------------------------------------
 def warm_start_q(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, model: Any, run_dir: Path) -> None:
     """Regress DQN's Q network on the imitation network's look-ahead values (attention_rl.sb3_dqn)."""
-    from attention_rl.sb3_dqn import collect_lookahead_targets, distill_lookahead_q
+    from attention_rl.sb3_dqn import action_agreement, collect_lookahead_targets, distill_lookahead_q
 
     dqn = settings.dqn
     log.info("DQN warm start: look-ahead targets of %d greedy episodes, %d epochs", dqn.warm_start_q_episodes,
@@ -378,11 +378,9 @@ def warm_start_q(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, mod
                                                              settings.seed)
     losses = distill_lookahead_q(model, observations, targets, dqn.warm_start_q_epochs, dqn.warm_start_q_lr,
                                  dqn.batch_size, settings.seed, dqn.warm_start_q_centered_weight)
-    with torch.no_grad():
-        greedy = model.q_net({k: torch.as_tensor(v) for k, v in observations.items()}).argmax(-1).numpy()
     record = {"greedy_episodes": stats, "epoch_losses": losses, "seconds": time.perf_counter() - started,
-              # how often the distilled Q picks the look-ahead's own action on the states it was fit to
-              "action_agreement": float((greedy == targets.argmax(-1)).mean())}
+              # on the states it was fit to
+              "action_agreement": action_agreement(model, observations, targets)}
     (run_dir / "dqn_warm_start.json").write_text(json.dumps(record, indent=2))
     log.info("DQN warm start done: %d states, loss %.5f -> %.5f, action agreement %.3f, greedy success %.3f",
              int(stats["states"]), losses[0], losses[-1], record["action_agreement"], stats.get("success_rate", 0.0))

@@ -221,7 +221,8 @@ def test_dqn_q_warm_start_fits_the_lookahead_values():
     """The Q network regressed on r + gamma V(s') of every action: targets equal lookahead_q at the
     visited states, the fit improves, the target network is a copy, and the greedy actions agree more
     often than the random head's."""
-    from attention_rl.sb3_dqn import DQNConfig, collect_lookahead_targets, distill_lookahead_q, make_dqn
+    from attention_rl.sb3_dqn import (DQNConfig, action_agreement, collect_lookahead_targets, distill_lookahead_q,
+                                      make_dqn)
 
     env = make_env()
     torch.manual_seed(0)
@@ -236,9 +237,7 @@ def test_dqn_q_warm_start_fits_the_lookahead_values():
     np.testing.assert_allclose(targets[0], lookahead_q(env, net, first, 0.9), rtol=1e-5, atol=1e-6)
 
     def agreement() -> float:
-        with torch.no_grad():
-            q = model.q_net({k: torch.as_tensor(v) for k, v in observations.items()})
-        return float((q.argmax(-1).numpy() == targets.argmax(-1)).mean())
+        return action_agreement(model, observations, targets)
 
     before = agreement()
     losses = distill_lookahead_q(model, observations, targets, epochs=200, lr=3e-3, batch_size=16, seed=0,
