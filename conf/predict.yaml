@@ -1,5 +1,6 @@
 # Predict the next 12 positions of every pedestrian of a file (with the model's Gaussian and attention).
 # python -m pipelines.predict checkpoint=PATH input=FILE output=FILE.csv [sliding=true] [plot=true]
+# python -m pipelines.predict input=TRAJNET_TEST_FILE fill=true [fill_short=cv]   (fill the '?' rows)
 defaults:
   - _self_
   - data: files        # reading options: data.delimiter, data.homography, data.frame_step, data.resample_dt
@@ -9,6 +10,10 @@ input: null            # the trajectory file (required)
 output: null           # predictions CSV; null = <input stem>_predictions.csv beside the input
 sliding: false         # false: predict at the input's last frame; true: at every frame
 plot: false            # a PNG of the last predicted scene beside the output (<output stem>.png)
+fill: false            # true: input is a TrajNet-style file ('?' for x y); output (default <input stem>_filled<suffix>)
+                       # is the input with every '?' row filled, known rows unchanged (no sliding, plot, homography,
+                       # frame_step or resample_dt: the file's own coordinates and frame grid)
+fill_short: error      # a '?' row whose pedestrian has < 8 known frames: error | cv (constant velocity)
 device: cpu
 num_threads: 2
 scorer:

@@ -20,7 +20,13 @@ from attention_rl.scorer import code_revision  # noqa: F401  (one implementation
 T = TypeVar("T")
 
 
-class ConfigError(ValueError):
+class UserError(ValueError):
+    """A mistake of the user's (a config value, a file, a folder); the message names what is wrong.
+
+    The commands answer it with one line on stderr and exit status 2 (:mod:`pipelines.cli`)."""
+
+
+class ConfigError(UserError):
     """A config value that cannot be used; the message names the full key."""
 
 
@@ -79,7 +85,7 @@ def require_range(values: dict[str, Any], prefix: str, low: float, high: float, 
             raise ConfigError(f"{prefix}.{key} must be in {interval}, got {value!r}")
 
 
-class ResumeError(ValueError):
+class ResumeError(UserError):
     """A checkpoint that a resumed run cannot continue from; the message names the file and the field."""
 
 

@@ -22,6 +22,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, code_revision, require_int, seed_everything, set_threads
 from pipelines.stage2_predict import baseline_metrics, json_ready
 from predictor.data import DataConfig, WindowSet, load_split, resolve_data_root
@@ -108,10 +109,11 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
 
 
 @hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
+@hydra_task
 def main(cfg: DictConfig) -> float:
     record = run(cfg, Path(HydraConfig.get().runtime.output_dir))
     return float(record["ade"])
 
 
 if __name__ == "__main__":
-    main()
+    run_command(main)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pipelines.cli import UserError, run_command
 from predictor.export import export_model
 
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "predictor" / "assets"
@@ -23,11 +24,13 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     try:
         written = export_model(args.run_dir, args.out, args.name)
-    except (FileNotFoundError, ValueError) as error:
-        raise SystemExit(f"export_model: {error}") from None
+    except ValueError as error:  # the name check; broken checkpoints raise CheckpointError (a user error too)
+        if not type(error) is ValueError:
+            raise
+        raise UserError(str(error)) from error
     for kind, path in written.items():
         print(f"wrote {kind}: {path} ({path.stat().st_size / 1e6:.2f} MB)")
 
 
 if __name__ == "__main__":
-    main()
+    run_command(main)

@@ -6,6 +6,10 @@
 Writes ``output`` (columns ``frame, ped, step, x, y, sigma_x, sigma_y, rho``), ``<output stem>_attention.csv``
 (``frame, ped, neighbor, weight``) and with ``plot=true`` ``<output stem>.png``. All the work is
 :class:`predictor.api.Predictor`'s (the Python API); this file only maps the config onto it.
+
+``fill=true [fill_short=cv]``: ``input`` is a TrajNet-style test file (``?`` for the positions to predict);
+``output`` (default ``<input stem>_filled<input suffix>``) is the same file with every ``?`` row filled
+(:func:`predictor.trajnet.fill_unknown`).
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
+from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, set_threads
 from predictor.own_data import FilesConfig
 
@@ -37,18 +42,80 @@ def output_paths(cfg: DictConfig) -> tuple[Path, Path]:
     return source, output
 
 
-def run(cfg: DictConfig):
-    """Predict, write the CSVs (and the plot); returns the :class:`PredictionResult`."""
+FILL_REFUSED_DATA_KEYS = ("homography", "frame_step", "resample_dt")  # fill works on the file's own grid
+
+
+def fill_options(cfg: DictConfig) -> tuple[bool, str]:
+    """(fill, fill_short), checked: a bad value names its key."""
+    fill, fill_short = cfg.get("fill", False), cfg.get("fill_short", "error")
+    if not isinstance(fill, bool):
+        raise ConfigError(f"fill={fill!r} must be true or false")
+    from predictor.trajnet import FILL_SHORT
+
+    if fill_short not in FILL_SHORT:
+        raise ConfigError(f"fill_short={fill_short!r} must be one of {list(FILL_SHORT)} (error: a '?' row "
+                          f"with too few known frames stops the run; cv: it is filled by constant velocity)")
+    return fill, fill_short
+
+
+def fill_paths(cfg: DictConfig) -> tuple[Path, Path]:
+    """(input file, filled output); the output defaults to ``<input stem>_filled<input suffix>`` beside it.
+    Options that would change the file's coordinates, frame grid or the kind of output are refused."""
+    if cfg.input in (None, ""):
+        raise ConfigError("input is required: input=/path/to/trajnet_test_file.txt")
+    for key in FILL_REFUSED_DATA_KEYS:
+        value = cfg.data.get(key)
+        if value is not None:
+            raise ConfigError(f"data.{key}={value!r} cannot be used with fill=true: the '?' rows are filled "
+                              f"in the file's own coordinates and frame grid; leave data.{key} unset")
+    for key in ("sliding", "plot"):
+        if cfg.get(key):
+            raise ConfigError(f"{key}=true cannot be used with fill=true (fill predicts each pedestrian's "
+                              f"'?' rows from its last known frame and writes only the filled file)")
+    source = Path(cfg.input).expanduser()
+    if not source.is_file():
+        raise ConfigError(f"input={cfg.input!r}: no such file")
+    output = Path(cfg.output).expanduser() if cfg.output else source.with_name(
+        f"{source.stem}_filled{source.suffix}")
+    if output.resolve() == source.resolve():
+        raise ConfigError(f"output={cfg.output!r} would overwrite the input")
+    return source, output
+
+
+def load_predictor(cfg: DictConfig, data: FilesConfig):
     from predictor.api import Predictor
 
-    data = build(FilesConfig, cfg.data, "data", ignore=("name",))
-    source, output = output_paths(cfg)
-    set_threads(cfg.num_threads)
     try:
-        predictor = Predictor.load(cfg.checkpoint, scorer_path=cfg.scorer.path, data=data, device=cfg.device,
-                                   check_fingerprint=bool(cfg.scorer.check_fingerprint))
+        return Predictor.load(cfg.checkpoint, scorer_path=cfg.scorer.path, data=data, device=cfg.device,
+                              check_fingerprint=bool(cfg.scorer.check_fingerprint))
     except FileNotFoundError as error:
         raise ConfigError(str(error)) from error
+
+
+def run_fill(cfg: DictConfig, data: FilesConfig, fill_short: str):
+    """Fill the '?' rows of a TrajNet-style file; returns the :class:`predictor.trajnet.FillResult`."""
+    from predictor.trajnet import fill_unknown
+
+    source, output = fill_paths(cfg)
+    set_threads(cfg.num_threads)
+    result = fill_unknown(load_predictor(cfg, data), source, fill_short=fill_short)
+    result.write(output)
+    report = result.report
+    log.info("wrote %s: %d rows, %d '?' rows filled (%d by the model, %d by constant velocity)", output,
+             report["rows"], report["unknown_rows"], report["filled_by_model"], report["filled_by_cv"])
+    return result
+
+
+def run(cfg: DictConfig):
+    """Predict, write the CSVs (and the plot); returns the :class:`PredictionResult`.
+    With ``fill=true``: fill the file's '?' rows instead (:func:`run_fill`)."""
+    data = build(FilesConfig, cfg.data, "data", ignore=("name",))
+    fill, fill_short = fill_options(cfg)
+    if fill:
+        return run_fill(cfg, data, fill_short)
+    source, output = output_paths(cfg)
+    set_threads(cfg.num_threads)
+    predictor = load_predictor(cfg, data)
     result = predictor.predict_file_result(source, sliding=bool(cfg.sliding))
     csv_path, attention_path = result.write(output)
     log.info("wrote %d predictions (%d trajectories x %d steps) to %s and %d attention weights to %s",
@@ -64,9 +131,10 @@ def run(cfg: DictConfig):
 
 
 @hydra.main(config_path="../conf", config_name="predict", version_base="1.3")
+@hydra_task
 def main(cfg: DictConfig) -> None:
     run(cfg)
 
 
 if __name__ == "__main__":
-    main()
+    run_command(main)

@@ -17,6 +17,7 @@ from typing import Any
 
 import pandas as pd
 
+from pipelines.config import UserError
 from pipelines.report_stage1 import Stage1ReportError, find_stage1_runs, make_stage1_report
 
 FOLD_ORDER = ["eth", "hotel", "univ", "zara1", "zara2"]
@@ -40,7 +41,7 @@ MODEL_ORDER = [
 REQUIRED_KEYS = ("fold", "model", "seed", "ade", "fde", "per_file")
 
 
-class ReportError(ValueError):
+class ReportError(UserError):
     """A metrics.json that cannot be used, named by its path."""
 
 
@@ -288,14 +289,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("sweep_dir", type=Path, help="directory holding the sweep's run directories")
     parser.add_argument("--out", type=Path, default=None, help="output directory (default DIR/report)")
     args = parser.parse_args(argv)
-    try:
-        written = make_report(args.sweep_dir, args.out)
-    except ReportError as error:
-        raise SystemExit(f"report: {error}") from None
+    written = make_report(args.sweep_dir, args.out)
     print(written["markdown"].read_text())
     for name, path in written.items():
         print(f"wrote {name}: {path}")
 
 
 if __name__ == "__main__":
-    main()
+    from pipelines.cli import run_command
+
+    run_command(main)

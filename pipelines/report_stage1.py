@@ -15,6 +15,8 @@ from typing import Any
 
 import pandas as pd
 
+from pipelines.config import UserError
+
 REQUIRED_KEYS = ("algo", "seed", "ego_visible", "scenario", "human_num", "test")
 SETTING_KEYS = ("scenario", "human_num", "ego_visible", "schedule")
 TEST_METRICS = ("success_rate", "collision_rate", "timeout_rate", "mean_time_to_goal", "mean_discounted_reward",
@@ -24,7 +26,7 @@ HEADERS = {"success_rate": "success", "collision_rate": "collision", "timeout_ra
            "discomfort_frequency": "discomfort"}
 
 
-class Stage1ReportError(ValueError):
+class Stage1ReportError(UserError):
     """A stage1_metrics.json that cannot be used, named by its path."""
 
 

@@ -33,6 +33,7 @@ from attention_rl.networks import ValueNetwork
 from attention_rl.rl import RLConfig, RLTrainer, epsilon_at, make_logger
 from attention_rl.scorer import atomic_torch_save, checked_torch_load, export_scorer
 from crowdenv.env import CrowdEnv, EnvConfig
+from pipelines.cli import hydra_task, run_command
 from pipelines.config import (ConfigError, ResumeError, build, code_revision, require_int, require_positive,
                               require_range, seed_everything, set_threads)
 from predictor.train import TrainingDivergedError
@@ -495,6 +496,7 @@ def attention_episode(settings: Stage1Settings, net: ValueNetwork, gamma: float,
 
 
 @hydra.main(config_path="../conf", config_name="stage1", version_base="1.3")
+@hydra_task
 def main(cfg: DictConfig) -> dict[str, Any]:
     settings = settings_from_config(cfg)
     run_dir = Path(HydraConfig.get().runtime.output_dir)
@@ -564,4 +566,4 @@ def main(cfg: DictConfig) -> dict[str, Any]:
 
 
 if __name__ == "__main__":
-    main()
+    run_command(main)

@@ -23,6 +23,7 @@ import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, code_revision, repo_root, require_positive, seed_everything
 from predictor import baselines, metrics
 from predictor.data import ALL_SCENES, DataConfig, WindowSet, load_split
@@ -283,6 +284,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
 
 
 @hydra.main(config_path="../conf", config_name="stage2", version_base="1.3")
+@hydra_task
 def main(cfg: DictConfig) -> float:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     record = run(cfg, run_dir)
@@ -290,4 +292,4 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
-    main()
+    run_command(main)

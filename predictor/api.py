@@ -203,13 +203,23 @@ class Predictor:
         table = read_file(path, self.data)  # delimiter, homography, frame_step / resampling applied here
         return self._predict_prepared(table, sliding, str(path))
 
-    def predict_result(self, df: pd.DataFrame, sliding: bool = False, source: str = "DataFrame") -> PredictionResult:
-        """Predictions, attention and report for a table (this predictor's data options applied)."""
-        return self._predict_prepared(prepare_table(df, self.data, source), sliding, source)
+    def predict_result(self, df: pd.DataFrame, sliding: bool = False, source: str = "DataFrame",
+                       pred_len: int | None = None) -> PredictionResult:
+        """Predictions, attention and report for a table (this predictor's data options applied).
+
+        ``pred_len`` (default: ``data.pred_len``) rolls out further, e.g. to fill a TrajNet file whose
+        pedestrians have more unknown rows than 12; the first steps do not depend on it."""
+        return self._predict_prepared(prepare_table(df, self.data, source), sliding, source, pred_len)
 
     # ------------------------------------------------------------------------------------------
-    def _predict_prepared(self, table: pd.DataFrame, sliding: bool, source: str) -> PredictionResult:
-        obs_len, pred_len, dt = self.data.obs_len, self.data.pred_len, self.data.step_seconds
+    def _predict_prepared(self, table: pd.DataFrame, sliding: bool, source: str,
+                          pred_len: int | None = None) -> PredictionResult:
+        obs_len, dt = self.data.obs_len, self.data.step_seconds
+        if pred_len is None:
+            pred_len = self.data.pred_len
+        elif isinstance(pred_len, bool) or not isinstance(pred_len, (int, np.integer)) or pred_len < 1:
+            raise ValueError(f"pred_len={pred_len!r} must be a positive integer or None")
+        pred_len = int(pred_len)
         scenes = observed_scenes(table, obs_len, sliding)
         report = dict(scenes.report)
         _log_coverage(source, report)

@@ -53,8 +53,9 @@ VALID_FOLDS: tuple[str, ...] = (*FOLDS, ALL_SCENES)
 SPLITS: tuple[str, ...] = ("train", "val", "test")
 ROOT_ENV_VAR = "ETH_UCY_ROOT"
 REQUIRED_SUBDIRS: tuple[str, ...] = ("all_data", "train", "val")
-DEFAULT_ROOT_RELATIVE = Path("..") / "shared" / "data" / "eth_ucy"
-REPO_ROOT = Path(__file__).resolve().parent.parent
+# ETH/UCY ships inside the package (predictor/datasets/eth_ucy, see its SOURCE.md), md5-checked on first use.
+SHIPPED_ROOT = Path(__file__).resolve().parent / "datasets" / "eth_ucy"
+MD5SUMS_NAME = "MD5SUMS"
 CACHE_FORMAT_VERSION = 1
 _NON_FINITE_WORDS = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"}
 _COLUMNS = ("frame", "ped", "x", "y")
@@ -124,22 +125,55 @@ def _check_root(path: Path, source: str) -> Path:
     return path.resolve()
 
 
+def _read_md5sums(path: Path) -> dict[str, str]:
+    """``MD5SUMS`` as ``md5sum`` writes it: ``<32 hex digits>  <relative path>`` per line."""
+    sums: dict[str, str] = {}
+    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        if not line.strip():
+            continue
+        digest, _, name = line.partition("  ")
+        if len(digest) != 32 or not name:
+            raise DataFileError(f"{path}: row {number}: expected '<md5>  <file>', got {line!r}")
+        sums[name.strip()] = digest.lower()
+    return sums
+
+
+_VERIFIED_ROOTS: set[Path] = set()
+
+
+def verify_md5sums(root: str | os.PathLike) -> Path:
+    """Check every file listed in ``root/MD5SUMS``; the first missing or changed file is named.
+
+    Run once per process for each root (hashing the 5 MB copy takes milliseconds), so a shipped copy
+    edited by accident or cut short by a broken install is refused before any window is cut from it.
+    """
+    root = Path(root).resolve()
+    if root in _VERIFIED_ROOTS:
+        return root
+    sums_file = root / MD5SUMS_NAME
+    if not sums_file.is_file():
+        raise DataFileError(f"{sums_file}: missing; the shipped ETH/UCY copy cannot be checked")
+    for name, expected in _read_md5sums(sums_file).items():
+        path = root / name
+        if not path.is_file():
+            raise DataFileError(f"{path}: missing from the shipped ETH/UCY copy (listed in {sums_file})")
+        actual = hashlib.md5(path.read_bytes()).hexdigest()
+        if actual != expected:
+            raise DataFileError(f"{path}: md5 {actual} differs from {expected} in {sums_file}; "
+                                "the shipped ETH/UCY file was changed or damaged (reinstall or git checkout it)")
+    _VERIFIED_ROOTS.add(root)
+    return root
+
+
 def resolve_data_root(root: str | os.PathLike | None = None) -> Path:
-    """The data folder: ``root`` if given, else ``$ETH_UCY_ROOT``, else ``../shared/data/eth_ucy``
-    next to the repository (or the working directory); a clear error otherwise."""
+    """The data folder: ``root`` if given, else ``$ETH_UCY_ROOT``, else the copy shipped inside the
+    package (md5-checked), so a clone or an installed wheel runs with nothing beside it."""
     if root not in (None, ""):
         return _check_root(Path(root).expanduser(), "data.root")
     env = os.environ.get(ROOT_ENV_VAR)
     if env:
         return _check_root(Path(env).expanduser(), f"${ROOT_ENV_VAR}")
-    candidates = [REPO_ROOT / DEFAULT_ROOT_RELATIVE, Path.cwd() / DEFAULT_ROOT_RELATIVE]
-    for candidate in candidates:
-        if candidate.is_dir() and all((candidate / d).is_dir() for d in REQUIRED_SUBDIRS):
-            return candidate.resolve()
-    raise FileNotFoundError(
-        "cannot find the ETH/UCY data: set data.root=/path/to/eth_ucy (Hydra override) or the "
-        f"environment variable {ROOT_ENV_VAR}; the folder must contain {list(REQUIRED_SUBDIRS)}. "
-        f"Tried: {[str(c) for c in candidates]}")
+    return verify_md5sums(_check_root(SHIPPED_ROOT, "the copy shipped with the package"))
 
 
 def split_files(root: str | os.PathLike, fold: str, split: str) -> list[Path]:
@@ -175,7 +209,7 @@ def _bad_value_message(text: str, column: str, value: float) -> str:
 
 
 def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None,
-                         delimiter: str | None = None) -> pd.DataFrame:
+                         delimiter: str | None = None, unknown: str | None = None) -> pd.DataFrame:
     """Read a ``frame ped x y`` file (tab or whitespace separated, no header) and validate it.
 
     ``delimiter`` (for your own recordings; ETH/UCY needs none): None = runs of whitespace (tabs or
@@ -189,7 +223,15 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None,
     ``frame_step`` (inferred: the most common positive difference of consecutive distinct frame
     ids), ``frame_origin`` and a ``report`` of rows, blank lines and rows that were out of order.
     Any problem raises :class:`DataFileError` naming the file, the row and what is wrong.
+
+    ``unknown="?"`` (TrajNet test files, see :mod:`predictor.trajnet`): a row whose x and y are both
+    ``?`` is kept with NaN positions, and the boolean column ``known`` says which rows have positions;
+    every other check applies to those rows too (ids, duplicates, frame grid and step, inferred from
+    all rows). A row with only one of x, y ``?`` is an error. ``None`` (default): ``?`` is refused as
+    any non-numeric value.
     """
+    if unknown not in (None, "?"):
+        raise ValueError(f"unknown={unknown!r} must be None or '?'")
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows editors) is not data
@@ -197,6 +239,9 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None,
         raise DataFileError(f"{path}: not a UTF-8 text file ({exc})") from exc
     lines = pd.Series(text.splitlines(), dtype=object)
     sep = _separator(lines, delimiter)
+    if unknown is not None and sep == unknown:
+        raise ValueError(f"data.delimiter={delimiter!r}: the delimiter cannot be the unknown-position "
+                         f"token {unknown!r}")
     if sep is None:
         parts = lines.str.split()
     else:  # explicit separator: fields are stripped, a line of only spaces is blank
@@ -221,12 +266,24 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None,
     table = pd.DataFrame(parts[~blank].tolist(), columns=list(_COLUMNS))
     values = {}
     bad = np.zeros(len(table), dtype=bool)
+    unknown_xy = np.zeros(len(table), dtype=bool)
+    half_unknown = np.zeros(len(table), dtype=bool)
+    if unknown is not None:
+        unknown_x, unknown_y = (table[c].to_numpy() == unknown for c in ("x", "y"))
+        unknown_xy, half_unknown = unknown_x & unknown_y, unknown_x ^ unknown_y
     for column in _COLUMNS:
         numeric = pd.to_numeric(table[column], errors="coerce").to_numpy(dtype=np.float64)
         values[column] = numeric
-        bad |= ~np.isfinite(numeric)
+        allowed = unknown_xy if column in ("x", "y") else np.zeros(len(table), dtype=bool)
+        bad |= ~np.isfinite(numeric) & ~allowed  # '?' coerces to NaN: those positions stay NaN
+    bad |= half_unknown
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
+        if half_unknown[i]:
+            which, other = ("x", "y") if table["x"].iloc[i] == unknown else ("y", "x")
+            raise DataFileError(f"{path}: row {rows[i]}: {which} is {unknown!r} but {other} is "
+                                f"{table[other].iloc[i]!r}; an unknown position needs both x and y "
+                                f"{unknown!r}")
         column = next(c for c in _COLUMNS if not np.isfinite(values[c][i]))
         raise DataFileError(f"{path}: row {rows[i]}: "
                             f"{_bad_value_message(table[column].iloc[i], column, values[column][i])}")
@@ -246,6 +303,8 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None,
     out_of_order = int(np.count_nonzero(np.diff(frame) < 0))
 
     df = pd.DataFrame({"frame": frame, "ped": ped, "x": values["x"], "y": values["y"], "row": rows})
+    if unknown is not None:
+        df["known"] = ~unknown_xy
     df = df.sort_values(["frame", "ped"], kind="mergesort", ignore_index=True)
     repeated = df.duplicated(["frame", "ped"], keep="first").to_numpy()  # stable sort: first = earliest row
     if repeated.any():
@@ -283,6 +342,8 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None,
     if delimiter is not None:
         df.attrs["report"].update({"delimiter": "whitespace" if sep is None else sep,
                                    "header_lines": header_lines})
+    if unknown is not None:
+        df.attrs["report"]["unknown_rows"] = int(unknown_xy.sum())
     return df
 
 

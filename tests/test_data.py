@@ -1,7 +1,9 @@
 """predictor.data: validation, tracks, the window rule, folds, cache."""
 from __future__ import annotations
 
+import hashlib
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -83,17 +85,49 @@ def test_root_explicit_env_and_errors(tmp_path, monkeypatch):
     monkeypatch.setenv("ETH_UCY_ROOT", str(tmp_path / "nope"))
     with pytest.raises(FileNotFoundError, match="ETH_UCY_ROOT"):
         resolve_data_root(None)
-    # nothing configured and no default folder: the error says how to set it
+    # nothing configured: the copy shipped inside the package, never a folder beside the checkout
     monkeypatch.delenv("ETH_UCY_ROOT")
-    monkeypatch.setattr(D, "REPO_ROOT", tmp_path / "repo")
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(FileNotFoundError, match=r"data\.root=.*ETH_UCY_ROOT"):
-        resolve_data_root(None)
-    # the default ../shared/data/eth_ucy next to the working directory
     for sub in ("all_data", "train", "val"):
         (tmp_path / "shared" / "data" / "eth_ucy" / sub).mkdir(parents=True)
-    monkeypatch.chdir(tmp_path / "ok")
-    assert resolve_data_root(None) == (tmp_path / "shared" / "data" / "eth_ucy").resolve()
+    assert resolve_data_root(None) == D.SHIPPED_ROOT.resolve()
+    assert D.SHIPPED_ROOT.is_relative_to(Path(D.__file__).resolve().parent)
+
+
+def test_shipped_copy_is_complete_and_md5_checked():
+    sums = D._read_md5sums(D.SHIPPED_ROOT / D.MD5SUMS_NAME)
+    assert len(sums) == 3 * len(RECORDINGS)  # all_data, train and val of the 8 recordings
+    for stem in RECORDINGS:
+        assert {f"all_data/{stem}.txt", f"train/{stem}_train.txt", f"val/{stem}_val.txt"} <= set(sums)
+    for split in ("train", "val", "test"):
+        for fold in (*FOLDS, "all"):
+            assert all(p.is_file() for p in split_files(D.SHIPPED_ROOT, fold, split))
+    # the test files are the ETH/UCY variant that DATA.md names (independent of MD5SUMS)
+    data_md = {"biwi_eth": "7a5fafac2b123df3453517dc617473bb", "biwi_hotel": "805aa9b770c2c0f0af1557f105eabedd",
+               "crowds_zara01": "5b026fafe9061e4a5dc77fb27d7d58c3", "crowds_zara02": "34eee2af911c36933902da0de74615f2",
+               "students001": "ec68548d4121e5679826d8b1d95adfc7", "students003": "40344c98f6b6dee5f06a836c42407f23"}
+    for stem, digest in data_md.items():
+        assert hashlib.md5((D.SHIPPED_ROOT / "all_data" / f"{stem}.txt").read_bytes()).hexdigest() == digest
+    assert (D.SHIPPED_ROOT / "SOURCE.md").read_text().count("Pellegrini") == 1
+
+
+def test_md5_check_names_the_changed_or_missing_file(tmp_path):
+    copy = tmp_path / "eth_ucy"
+    shutil.copytree(D.SHIPPED_ROOT, copy)
+    assert D.verify_md5sums(copy) == copy.resolve()
+    D._VERIFIED_ROOTS.discard(copy.resolve())
+    victim = copy / "train" / "biwi_hotel_train.txt"
+    data = bytearray(victim.read_bytes())
+    data[100] = ord("9") if data[100] != ord("9") else ord("8")
+    victim.write_bytes(bytes(data))
+    with pytest.raises(DataFileError, match=r"biwi_hotel_train\.txt: md5 [0-9a-f]{32} differs"):
+        D.verify_md5sums(copy)
+    victim.unlink()
+    with pytest.raises(DataFileError, match=r"biwi_hotel_train\.txt: missing"):
+        D.verify_md5sums(copy)
+    (copy / "MD5SUMS").write_text("not a sum line\n")
+    with pytest.raises(DataFileError, match=r"MD5SUMS: row 1"):
+        D.verify_md5sums(copy)
 
 
 # ---------------------------------------------------------------------------------------------- reading
@@ -310,10 +344,7 @@ def test_cache_round_trip_and_corrupt_entries_rebuilt(tmp_path, caplog):
 
 # ---------------------------------------------------------------------------------------------- real data
 def _real_root() -> Path:
-    try:
-        return resolve_data_root(None)
-    except FileNotFoundError as exc:
-        pytest.skip(f"ETH/UCY data not available: {exc}")
+    return resolve_data_root(None)  # the shipped copy: always there, never skipped
 
 
 def _recording(stem: str) -> str:

@@ -23,10 +23,7 @@ MD5 = {  # DATA.md: this ETH/UCY variant
 
 
 def _root() -> Path:
-    try:
-        return resolve_data_root(None)
-    except FileNotFoundError as exc:
-        pytest.skip(f"ETH/UCY data not available: {exc}")
+    return resolve_data_root(None)  # the shipped copy: always there, never skipped
 
 
 def social_gan_windows(path: Path, seq_len: int = OBS + PRED, min_ped: int = 1) -> list[list[list[tuple]]]:

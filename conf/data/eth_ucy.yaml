@@ -1,6 +1,6 @@
 # ETH/UCY in meters at 2.5 fps (mirrors predictor.data.DataConfig).
 name: eth_ucy
-root: null             # null = $ETH_UCY_ROOT, else ../shared/data/eth_ucy beside the checkout
+root: null             # null = $ETH_UCY_ROOT, else the md5-checked copy shipped in predictor/datasets/eth_ucy
 fold: eth              # eth | hotel | univ | zara1 | zara2 (leave-one-scene-out) | all (every scene, for own data)
 obs_len: 8
 pred_len: 12

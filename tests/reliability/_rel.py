@@ -20,19 +20,9 @@ def examples(n: int) -> settings:
 # ----------------------------------------------------------------------------------------------
 def compose(config_name: str, overrides: list[str]):
     """The job config ``python -m pipelines.<stage> <overrides>`` would see, with ${hydra:...} resolvable."""
-    from pathlib import Path
+    from pipelines.quickstart import compose_stage
 
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.core.hydra_config import HydraConfig
-
-    conf = Path(__file__).resolve().parents[2] / "conf"
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        cfg = hydra_compose(config_name=config_name, overrides=overrides, return_hydra_config=True)
-    HydraConfig.instance().set_config(cfg)
-    return cfg
+    return compose_stage(config_name, overrides)
 
 
 # ----------------------------------------------------------------------------------------------

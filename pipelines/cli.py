@@ -1,0 +1,119 @@
+"""How every command answers a user's mistake: one line ``error: ...`` on stderr and exit status 2.
+
+A mistake of the user's (an unknown key or fold, a bad value, a missing or malformed file, a broken
+checkpoint or scorer, missing data) raises one of :data:`USER_ERRORS`, whose messages already name the
+key, file or row. Hydra would print ``Error executing job ...`` and a traceback for them; these two
+wrappers turn them into one line instead:
+
+* :func:`hydra_task` goes *under* ``@hydra.main``: in a single run it answers the error where it is
+  raised, before Hydra adds its own lines;
+* :func:`run_command` goes around the whole command (``if __name__ == "__main__"``): it also answers
+  the errors raised before the task starts (Hydra's composition: ``foo=1``, ``data=moon``, a bad
+  override syntax) and those that a multirun job hands back to its parent.
+
+Anything else is a bug and keeps its full traceback; so does everything with ``HYDRA_FULL_ERROR=1``.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+from typing import Any, Callable, NoReturn, TypeVar
+
+from hydra.errors import CompactHydraException
+from omegaconf.errors import GrammarParseError, InterpolationResolutionError
+
+from attention_rl.rl import RLCheckpointError
+from attention_rl.scorer import ScorerFormatError
+from pipelines.config import UserError
+from predictor.api import ScorerMismatchError
+from predictor.data import DataFileError
+from predictor.train import CheckpointError
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+FULL_ERROR_VAR = "HYDRA_FULL_ERROR"
+EXIT_USER_ERROR = 2
+
+
+USER_ERRORS: tuple[type[BaseException], ...] = (
+    UserError, DataFileError,  # UserError: ConfigError, ResumeError, ReportError, ...
+    CheckpointError, ScorerFormatError,
+    ScorerMismatchError, RLCheckpointError,
+    FileNotFoundError, NotADirectoryError, IsADirectoryError, PermissionError,  # they name the path
+    CompactHydraException,  # Hydra's composition: unknown key, config group option, override syntax
+    InterpolationResolutionError, GrammarParseError,  # a ${...} in an override that does not resolve
+)
+
+_user_wants_tracebacks = False
+
+
+def one_line(error: BaseException) -> str:
+    """The error's message on one line; for Hydra's errors without the search path, with the cause."""
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    if isinstance(error, CompactHydraException):
+        lines = lines[:next((i for i, line in enumerate(lines) if line.startswith("Config search path")),
+                            len(lines))]
+        cause = str(error.__cause__ or "").strip().splitlines()
+        if cause and cause[0].strip() not in " ".join(lines):
+            lines.append(f"({cause[0].strip()})")
+    text = ""
+    for line in lines:  # a line that ends a sentence or opens a list needs no separator
+        text += line if not text else (" " if text[-1] in ".:;,(" else "; ") + line
+    return text or type(error).__name__
+
+
+def fail(error: BaseException) -> NoReturn:
+    """Print ``error: <message>`` on stderr and exit with status 2."""
+    sys.stdout.flush()
+    sys.stderr.write(f"error: {one_line(error)}\n")
+    sys.stderr.flush()
+    raise SystemExit(EXIT_USER_ERROR)
+
+
+def is_user_error(error: BaseException) -> bool:
+    return isinstance(error, USER_ERRORS)
+
+
+def _in_single_run() -> bool:
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.RUN
+
+
+def hydra_task(task: F) -> F:
+    """Decorate a Hydra task function (below ``@hydra.main``) so a user error ends a single run cleanly.
+
+    In a multirun the error is re-raised: Hydra names the failed job, and :func:`run_command` in the
+    parent process prints the one line.
+    """
+
+    @functools.wraps(task)
+    def wrapped(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return task(*args, **kwargs)
+        except Exception as error:
+            if _user_wants_tracebacks or not is_user_error(error) or not _in_single_run():
+                raise
+            fail(error)
+
+    return wrapped  # type: ignore[return-value]
+
+
+def run_command(main: Callable[[], Any]) -> None:
+    """Run a command's ``main``; a user error becomes one line on stderr and exit status 2."""
+    global _user_wants_tracebacks
+    _user_wants_tracebacks = os.environ.get(FULL_ERROR_VAR, "").lower() in ("1", "true", "yes")
+    if _user_wants_tracebacks:
+        main()
+        return
+    # Hydra prints its own message and exits 1 unless this is set; with it, the error reaches us.
+    os.environ[FULL_ERROR_VAR] = "1"
+    try:
+        main()
+    except Exception as error:
+        if not is_user_error(error):
+            raise
+        fail(error)
