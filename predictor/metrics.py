@@ -89,3 +89,63 @@ def summary(pred: Any, truth: Any, file_of_traj: Any | None = None) -> dict[str,
     if file_of_traj is not None:
         out["per_file"] = aggregate_per_file(errors.mean(axis=-1), errors[:, -1], file_of_traj)
     return out
+
+
+# ----------------------------------------------------------------------------------------------
+# collisions of predicted trajectories (TrajNet++'s Col-I)
+# ----------------------------------------------------------------------------------------------
+# TrajNet++ (trajnetplusplustools.metrics.collision): people are discs of radius 0.1 m, so two collide
+# when their centres come within 0.2 m; each segment between consecutive predicted steps is sampled at
+# inter_parts + 1 points (both ends and the midpoint for 2), the two people at the same fraction of the
+# same segment. Col-I is the share of predicted trajectories that collide with another *predicted*
+# trajectory of the same window (here every pedestrian of a window is a target, not one primary).
+COLLISION_RADIUS = 0.1
+COLLISION_INTER_PARTS = 2
+_PAIR_CHUNK = 100_000  # pairs per vectorised block (memory: chunk x samples x 2 floats)
+
+
+def dense_path(paths: Any, inter_parts: int = COLLISION_INTER_PARTS) -> np.ndarray:
+    """(N, T, 2) -> (N, (T - 1) * inter_parts + 1, 2): each segment linearly subdivided."""
+    paths = _as_numpy(paths)
+    if paths.ndim != 3 or paths.shape[-1] != 2 or paths.shape[1] < 1:
+        raise ValueError(f"paths must be (N, T, 2), got shape {paths.shape}")
+    if paths.shape[1] == 1 or inter_parts == 1:
+        return paths
+    frac = np.arange(inter_parts) / inter_parts  # the segment's end is the next segment's start
+    start, end = paths[:, :-1, None], paths[:, 1:, None]
+    inner = start + (end - start) * frac[None, None, :, None]  # (N, T-1, parts, 2)
+    return np.concatenate([inner.reshape(paths.shape[0], -1, 2), paths[:, -1:]], axis=1)
+
+
+def window_pairs(window_start: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Every unordered pair (i < j) of trajectories of the same window, as two index arrays."""
+    starts = np.asarray(window_start, dtype=np.int64)
+    sizes = np.diff(starts)
+    first, second = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for size in np.unique(sizes[sizes > 1]):  # one triangle per window size, not per window
+        a, b = np.triu_indices(int(size), k=1)
+        offsets = starts[:-1][sizes == size][:, None]
+        first.append((offsets + a).reshape(-1))
+        second.append((offsets + b).reshape(-1))
+    return np.concatenate(first), np.concatenate(second)
+
+
+def collisions(paths: Any, window_start: Any, radius: float = COLLISION_RADIUS,
+               inter_parts: int = COLLISION_INTER_PARTS) -> np.ndarray:
+    """(N,) bool: trajectory n comes within ``2 * radius`` of another trajectory of its window."""
+    dense = dense_path(paths, inter_parts)
+    hit = np.zeros(dense.shape[0], dtype=bool)
+    i, j = window_pairs(window_start)
+    for a in range(0, i.size, _PAIR_CHUNK):
+        ci, cj = i[a:a + _PAIR_CHUNK], j[a:a + _PAIR_CHUNK]
+        close = (np.linalg.norm(dense[ci] - dense[cj], axis=-1).min(axis=1) <= 2 * radius)
+        hit[ci[close]] = True
+        hit[cj[close]] = True
+    return hit
+
+
+def collision_rate(paths: Any, window_start: Any, radius: float = COLLISION_RADIUS,
+                   inter_parts: int = COLLISION_INTER_PARTS) -> float:
+    """Col-I: the share of trajectories that collide with another of their window (0 for none)."""
+    hit = collisions(paths, window_start, radius, inter_parts)
+    return float(hit.mean()) if hit.size else 0.0

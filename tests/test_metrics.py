@@ -70,3 +70,49 @@ def test_torch_tensors_accepted():
     pred = torch.tensor(PRED, requires_grad=True)
     assert ade(pred, torch.tensor(TRUTH)) == pytest.approx(4.0)
     assert fde(pred.float(), TRUTH) == pytest.approx(5.5)
+
+
+# ---------------------------------------------------------------------------------------------- Col-I
+def _trajnet_collision(path1: np.ndarray, path2: np.ndarray, radius: float = 0.1, parts: int = 2) -> bool:
+    """TrajNet++'s definition written out plainly: segment by segment, the same fractions of both."""
+    for t in range(len(path1) - 1):
+        for k in range(parts + 1):
+            f = k / parts
+            p = path1[t] + (path1[t + 1] - path1[t]) * f
+            q = path2[t] + (path2[t + 1] - path2[t]) * f
+            if np.hypot(*(p - q)) <= 2 * radius:
+                return True
+    return False
+
+
+def test_collisions_match_the_trajnet_definition_on_random_scenes():
+    from predictor.metrics import collision_rate, collisions
+
+    rng = np.random.default_rng(3)
+    sizes = np.array([1, 2, 5, 3, 7, 2])
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    paths = np.cumsum(rng.normal(0.0, 0.3, size=(sizes.sum(), 12, 2)), axis=1) + rng.uniform(0, 2, (sizes.sum(), 1, 2))
+    expected = np.zeros(sizes.sum(), dtype=bool)
+    for w in range(sizes.size):
+        members = range(starts[w], starts[w + 1])
+        for a in members:
+            expected[a] = any(_trajnet_collision(paths[a], paths[b]) for b in members if b != a)
+    got = collisions(paths, starts)
+    assert expected.any() and not expected.all()  # the scenes are not trivial
+    np.testing.assert_array_equal(got, expected)
+    assert collision_rate(paths, starts) == pytest.approx(expected.mean())
+
+
+def test_collision_between_steps_is_found_and_windows_are_separate():
+    from predictor.metrics import collisions
+
+    t = np.arange(12)[:, None]
+    # A and B cross the origin between steps 5 and 6 (their positions at the steps are >= 0.7 m apart)
+    a = np.hstack([(t - 5.5) * 1.0, 0 * t])
+    b = np.hstack([0 * t, (t - 5.5) * 1.0])
+    far = a + [0.0, 10.0]
+    paths = np.stack([a, b, far, a.copy()])
+    # windows: [A, B, far] and [A-copy alone]: the copy overlaps A everywhere but is in another window
+    assert collisions(paths, [0, 3, 4]).tolist() == [True, True, False, False]
+    assert collisions(paths, [0, 3, 4], inter_parts=1).tolist() == [False, False, False, False]
+    assert collisions(paths, [0, 1, 2, 3, 4]).tolist() == [False] * 4  # all alone
