@@ -1,0 +1,90 @@
+"""The evaluation record of a stage 2 model on a test set: what every metrics.json holds, built once.
+
+Beside ADE/FDE (deterministic rollout) and best-of-N (a second, labelled figure), it measures what the
+neighbours are worth (DESIGN.md, "Evaluation protocol"):
+
+* ``ade_alone`` / ``fde_alone``: every pedestrian predicted with its neighbours removed (each trajectory
+  its own window: no social tensor, no attention). Equal to ``ade``/``fde`` means the social path carries
+  nothing the model uses.
+* ``col_pred``: TrajNet++'s Col-I, the share of predicted trajectories that collide with another predicted
+  trajectory of their window (:func:`predictor.metrics.collision_rate`), with ``col_pred_alone`` for the
+  alone predictions, and the same rate for constant velocity, linear and the ground truth on the very
+  same windows.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from predictor import baselines, metrics
+from predictor.data import WindowSet
+
+BASELINES: dict[str, Callable[[np.ndarray, int], np.ndarray]] = {
+    "constant_velocity": baselines.constant_velocity, "linear": baselines.linear_fit}
+
+
+def alone(windows: WindowSet) -> WindowSet:
+    """The same trajectories, each in a window of its own (its neighbours removed)."""
+    n = windows.positions.shape[0]
+    return WindowSet(positions=windows.positions, window_index=np.arange(n, dtype=np.int64),
+                     window_start=np.arange(n + 1, dtype=np.int64), file_stem=windows.traj_file_stem,
+                     frame_ids=windows.frame_ids[windows.window_index], ped_ids=windows.ped_ids,
+                     report={}, obs_len=windows.obs_len, pred_len=windows.pred_len, dt=windows.dt)
+
+
+def baseline_metrics(test_set: WindowSet) -> dict[str, dict[str, Any]]:
+    """Constant velocity and linear fits on exactly the windows the model is scored on, with Col-I."""
+    truth = test_set.future()
+    out = {}
+    for name, fn in BASELINES.items():
+        pred = fn(test_set.observed(), test_set.pred_len)
+        out[name] = metrics.summary(pred, truth, test_set.traj_file_stem)
+        out[name]["col_pred"] = metrics.collision_rate(pred, test_set.window_start)
+    return out
+
+
+def ground_truth_collisions(test_set: WindowSet) -> float:
+    """Col-I of the real future: how often the recorded people themselves come within 0.2 m."""
+    return metrics.collision_rate(test_set.future(), test_set.window_start)
+
+
+def model_metrics(model: Any, test_set: WindowSet, scorer: Any = None, n_samples: int = 20, seed: int = 0,
+                  batch_windows: int = 256, max_pairs: int = 400_000, device: str = "cpu") -> dict[str, Any]:
+    """The model's figures on ``test_set``: ADE/FDE, best-of-N, per file, alone, Col-I, counts."""
+    from predictor.train import predict
+
+    truth = np.asarray(test_set.future(), dtype=np.float64)
+    files = test_set.traj_file_stem
+    det, samples = predict(model, test_set, scorer, batch_windows, max_pairs, n_samples, seed, device)
+    solo, _ = predict(model, alone(test_set), scorer, batch_windows, max_pairs, 0, seed, device)
+    out: dict[str, Any] = {"ade": metrics.ade(det, truth), "fde": metrics.fde(det, truth),
+                           "ade_alone": metrics.ade(solo, truth), "fde_alone": metrics.fde(solo, truth),
+                           "col_pred": metrics.collision_rate(det, test_set.window_start),
+                           "col_pred_alone": metrics.collision_rate(solo, test_set.window_start),
+                           "n_windows": int(len(test_set)), "n_trajectories": int(truth.shape[0])}
+    per_file = metrics.per_file_metrics(det, truth, files)
+    if samples is not None:
+        b_ade, b_fde = metrics.best_of_k(samples, truth)
+        out[f"ade_best_of_{n_samples}"] = float(b_ade.mean())
+        out[f"fde_best_of_{n_samples}"] = float(b_fde.mean())
+        best = metrics.aggregate_per_file(b_ade, b_fde, files)
+        for stem, row in per_file.items():
+            row[f"ade_best_of_{n_samples}"] = best[stem]["ade"]
+            row[f"fde_best_of_{n_samples}"] = best[stem]["fde"]
+    alone_per_file = metrics.per_file_metrics(solo, truth, files)
+    for stem, row in per_file.items():
+        row["ade_alone"], row["fde_alone"] = alone_per_file[stem]["ade"], alone_per_file[stem]["fde"]
+    out["per_file"] = per_file
+    out["ade_best_of_20"] = out.get("ade_best_of_20") if n_samples == 20 else None
+    out["fde_best_of_20"] = out.get("fde_best_of_20") if n_samples == 20 else None
+    return out
+
+
+def evaluation_record(model: Any, test_set: WindowSet, scorer: Any = None, **kwargs: Any) -> dict[str, Any]:
+    """Everything metrics.json says about a model on a test set (``model=None``: baselines only)."""
+    record: dict[str, Any] = model_metrics(model, test_set, scorer, **kwargs) if model is not None else {}
+    record["baselines"] = baseline_metrics(test_set)
+    record["col_gt"] = ground_truth_collisions(test_set)
+    return record
