@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--fold", default="eth")
     ap.add_argument("--batches", type=int, default=24, help="measured batches per fusion mode")
     ap.add_argument("--batch-windows", type=int, default=TrainConfig.batch_windows)
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--scorer", default=None, help="scorer file (default: a random scorer, same cost)")
     ap.add_argument("--fusions", default=",".join(FUSIONS))
     args = ap.parse_args(argv)

@@ -14,7 +14,7 @@ eval:
   batch_windows: 256
   max_pairs: 400000
   device: cpu
-  num_threads: 2
+  num_threads: 1        # one torch thread: with the other core busy, two threads ran a rollout 45x slower (bench.stage2)
 
 hydra:
   run:

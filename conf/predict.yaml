@@ -15,7 +15,7 @@ fill: false            # true: input is a TrajNet-style file ('?' for x y); outp
                        # frame_step or resample_dt: the file's own coordinates and frame grid)
 fill_short: error      # a '?' row whose pedestrian has < 8 known frames: error | cv (constant velocity)
 device: cpu
-num_threads: 2
+num_threads: 1          # one torch thread: with the other core busy, two threads ran a rollout 45x slower (bench.stage2)
 scorer:
   path: null           # null = the shipped scorer (attention_rl/assets/scorer*.pt) the checkpoint was trained with
   check_fingerprint: true
