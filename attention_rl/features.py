@@ -278,6 +278,7 @@ def frame_features(
     v_pref: Tensor | np.ndarray | None = None,
     targets: Tensor | np.ndarray | Sequence[int] | None = None,
     spec: FeatureSpec = FeatureSpec(),
+    maps_by_neighbour: bool = False,
 ) -> Features:
     """Scorer inputs of one frame (or a batch of frames) for targets ``targets`` (default: everyone).
 
@@ -285,6 +286,10 @@ def frame_features(
     present (..., P) bool; headings (..., P) radians, used only for pedestrians slower than
     ``spec.speed_eps``; goals (..., P, 2) and v_pref (..., P) give goal features (stage 1 only).
     Returns float32 tensors on the device of ``positions``.
+
+    ``maps_by_neighbour``: ``maps`` stays (..., 1, P, map_dim), one map per neighbour j (it does not
+    depend on the target), not masked: for :meth:`AttentionScorer.weights_and_logits`, which multiplies
+    each map once per neighbour instead of once per pair (masked pairs never count there).
     """
     device = positions.device if isinstance(positions, Tensor) else None
     pos = _as_float(positions, "positions", device)
@@ -344,8 +349,9 @@ def frame_features(
     dist = torch.linalg.vector_norm(d, dim=-1)
     pair = torch.cat((local, r_j[..., None], (dist - r_sum)[..., None], r_sum[..., None]), dim=-1) * maskf
 
-    maps = _local_maps(pos, vel, frames, pres, spec)  # (..., P, map_dim)
-    maps = maps[..., None, :, :] * maskf  # (..., Q, P, map_dim)
+    maps = _local_maps(pos, vel, frames, pres, spec)[..., None, :, :]  # (..., 1, P, map_dim)
+    if not maps_by_neighbour:
+        maps = maps * maskf  # (..., Q, P, map_dim)
 
     self_feats = torch.stack((sp_i, r_i), dim=-1) * pres_i[..., None]
 

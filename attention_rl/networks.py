@@ -107,13 +107,46 @@ class AttentionScorer(nn.Module):
             return z, z, x.new_zeros((N, 0, self.output_dim))
         e = self.mlp1(x.reshape(N * P, self.input_dim))  # (N*P, d1)
         h = self.mlp2(e).view(N, P, -1)
-        e = e.view(N, P, -1)
+        weights, logits = self._weights(e.view(N, P, -1), m)
+        return weights, logits, h
+
+    def _weights(self, e: Tensor, m: Tensor) -> tuple[Tensor, Tensor]:
+        """Masked-softmax weights and logits (0 outside the mask) from the pair embeddings e (N, P, d1)."""
         mf = m.to(e.dtype)
         count = mf.sum(dim=-1, keepdim=True).clamp_min(1.0)
         global_state = torch.bmm(mf[:, None, :], e)[:, 0] / count  # (N, d1): mean of present e_ij
         logits = self._attention_logits(e, global_state)
-        weights = masked_softmax(logits, m)
-        return weights, logits * mf, h
+        return masked_softmax(logits, m), logits * mf
+
+    def weights_and_logits(self, features: Features) -> tuple[Tensor, Tensor]:
+        """Weights and logits (..., Q, P) only, as the frozen scorer exports them (no h, no mlp2).
+
+        The first Linear of mlp1 is split by input part: W x = W_s self_i + W_p pair_ij + W_m map_j + b,
+        the same function and parameters, but the map part (48 of the 57 inputs) is multiplied once per
+        neighbour j instead of once per pair, and no concatenated input is built. Accepts the maps per
+        pair (..., Q, P, m) or per neighbour (..., 1, P, m) (``frame_features(maps_by_neighbour=True)``).
+        """
+        mask, pair, self_feats = features.pair_mask, features.pair_feats, features.self_feats
+        lead = mask.shape
+        P = lead[-1]
+        if P == 0:
+            z = pair.new_zeros(lead)
+            return z, z
+        first = self.mlp1[0]
+        d_self, d_pair = SELF_DIM, pair.shape[-1]
+        if d_self + d_pair + features.maps.shape[-1] != self.input_dim:
+            raise ValueError(f"scorer input width {d_self + d_pair + features.maps.shape[-1]} != "
+                             f"{self.input_dim} expected by the spec")
+        w = first.weight
+        hidden = (nn.functional.linear(pair, w[:, d_self:d_self + d_pair])
+                  + nn.functional.linear(self_feats, w[:, :d_self], first.bias)[..., :, None, :]
+                  + nn.functional.linear(features.maps, w[:, d_self + d_pair:]))
+        N = mask[..., 0].numel()
+        e = hidden.reshape(N * P, -1)
+        for layer in list(self.mlp1)[1:]:
+            e = layer(e)
+        weights, logits = self._weights(e.view(N, P, -1), mask.reshape(N, P))
+        return weights.view(lead), logits.view(lead)
 
     def forward(self, features: Features) -> tuple[Tensor, Tensor, Tensor]:
         """-> weights (..., Q, P) (rows sum to 1 over present neighbours, 0 elsewhere),

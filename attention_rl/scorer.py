@@ -221,8 +221,9 @@ class FrozenScorer:
         for a in range(0, T, step):
             sl = slice(a, a + step)
             feats = frame_features(pos[sl], vel[sl], None if rad is None else rad[sl], pres[sl],
-                                   headings=None if head is None else head[sl], spec=self.spec)
-            w, logit, _ = self.scorer(feats)
+                                   headings=None if head is None else head[sl], spec=self.spec,
+                                   maps_by_neighbour=True)
+            w, logit = self.scorer.weights_and_logits(feats)
             w_out.append(w)
             l_out.append(logit)
         weights = torch.cat(w_out) if w_out else pos.new_zeros((0, P, P))

@@ -147,3 +147,29 @@ def test_drop_absent_and_compact_keep_values():
         v, w = net(f.compact())
     assert torch.allclose(v, v_full, atol=1e-6)
     assert torch.allclose(w.sum(-1), w_full.sum(-1), atol=1e-6)
+
+
+def test_weights_and_logits_equal_the_full_forward_with_maps_per_pair_or_per_neighbour():
+    """The exported path (split first layer, no mlp2) is the same function as forward's weights."""
+    import torch
+
+    from attention_rl.features import FeatureSpec, frame_features
+    from attention_rl.networks import AttentionScorer
+
+    torch.manual_seed(0)
+    scorer = AttentionScorer(FeatureSpec()).eval()
+    pos = torch.rand(3, 9, 2) * 6
+    vel = torch.randn(3, 9, 2)
+    present = torch.rand(3, 9) > 0.25
+    present[2] = False
+    present[2, 4] = True  # a pedestrian alone: no weights
+    with torch.no_grad():
+        full = frame_features(pos, vel, None, present)
+        by_neighbour = frame_features(pos, vel, None, present, maps_by_neighbour=True)
+        assert by_neighbour.maps.shape == (3, 1, 9, full.maps.shape[-1])
+        weights, logits, _ = scorer(full)
+        for feats in (full, by_neighbour):
+            w, logit = scorer.weights_and_logits(feats)
+            torch.testing.assert_close(w, weights, atol=1e-6, rtol=1e-5)
+            torch.testing.assert_close(logit, logits, atol=1e-5, rtol=1e-5)
+    assert torch.all(weights[2] == 0)
