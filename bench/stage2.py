@@ -10,6 +10,9 @@
   ``--batches`` random batches, labelled as such).
 * rollout = one deterministic 12-step rollout (observe 8) of a synthetic 50-pedestrian scene,
   scorer called at every step.
+* ``--evaluate CHECKPOINT``: the wall time of the whole evaluation of that checkpoint on
+  ``--evaluate-fold``'s test split (default UNIV, the largest) with best-of-20, as
+  ``pipelines.evaluate`` runs it (deterministic, alone and 20 sampled rollouts).
 The reference Social-LSTM implementation spends 0.52 ms per pedestrian-frame; the target is <= 0.05 ms.
 """
 
@@ -90,6 +93,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--scorer", default=None, help="scorer file (default: a random scorer, same cost)")
     ap.add_argument("--fusions", default=",".join(FUSIONS))
+    ap.add_argument("--evaluate", default=None, help="a stage 2 checkpoint to time a whole evaluation of")
+    ap.add_argument("--evaluate-fold", default="univ")
+    ap.add_argument("--skip-training", action="store_true", help="only the rollout (and --evaluate) figures")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     from predictor.data import DataConfig, load_split
@@ -99,7 +105,7 @@ def main(argv: list[str] | None = None) -> None:
     total_frames = ws.positions.shape[0] * (ws.positions.shape[1] - 1)
     print(f"fold {args.fold}: train split {len(ws)} windows, {ws.positions.shape[0]} trajectories, "
           f"{total_frames} pedestrian-frames per epoch; torch threads {torch.get_num_threads()}")
-    for fusion in args.fusions.split(","):
+    for fusion in ([] if args.skip_training else args.fusions.split(",")):
         ms, pre = train_cost(ws, fusion, scorer, args.batch_windows, args.batches, seed=0)
         epoch_s = ms * total_frames / 1000.0
         verdict = "OK" if ms <= TARGET_MS else "ABOVE TARGET"
@@ -110,6 +116,26 @@ def main(argv: list[str] | None = None) -> None:
     for fusion in args.fusions.split(","):
         s = rollout_time(scorer, fusion, 50)
         print(f"[{fusion:8s}] 12-step rollout, 50-pedestrian scene: {1000 * s:.1f} ms")
+    if args.evaluate:
+        evaluation_time(args.evaluate, args.evaluate_fold)
+
+
+def evaluation_time(checkpoint: str, fold: str) -> None:
+    """Wall time of the evaluation record (what pipelines.evaluate computes) on a fold's test split."""
+    from predictor.api import scorer_for
+    from predictor.data import DataConfig, load_split
+    from predictor.evaluation import evaluation_record
+    from predictor.train import load_checkpoint
+
+    model, ckpt = load_checkpoint(checkpoint)
+    scorer = scorer_for(ckpt, model)
+    test = load_split(DataConfig(fold=fold), "test")
+    t = time.perf_counter()
+    record = evaluation_record(model.eval(), test, scorer, n_samples=20, seed=0)
+    seconds = time.perf_counter() - t
+    print(f"evaluate {checkpoint} on {fold} ({len(test)} windows, {test.n_trajectories} trajectories, "
+          f"fusion={model.config.fusion}, best-of-20 and alone): {seconds:.1f} s "
+          f"(ADE {record['ade']:.3f}, best-of-20 {record['ade_best_of_20']:.3f})")
 
 
 if __name__ == "__main__":
