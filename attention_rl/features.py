@@ -211,6 +211,12 @@ def _frame_axes(velocities: Tensor, headings: Tensor | None, speed_eps: float) -
     return torch.stack((u, perp), dim=-1), speed[..., 0]
 
 
+def frame_axes(velocities: Tensor, headings: Tensor | None, speed_eps: float) -> tuple[Tensor, Tensor]:
+    """The frame rule, public: stage 2's ``improved`` recipe puts each pedestrian in the same frame as the
+    scorer's pair features (one source of truth). See :func:`_frame_axes`."""
+    return _frame_axes(velocities, headings, speed_eps)
+
+
 def _local_map_sums(pos: Tensor, vel: Tensor, frames: Tensor, present: Tensor, spec: FeatureSpec) -> Tensor:
     """Per-cell sums (..., P_j, 3, n*n) of [count, vx, vy] of the others k around every j, in j's
     frame (channel-major). Split from :func:`maps_from_sums` so a caller that adds one more

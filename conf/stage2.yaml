@@ -1,9 +1,10 @@
 # Stage 2: Social-LSTM on ETH/UCY whose LSTM input also carries the frozen scorer's attention.
-# python -m pipelines.stage2_predict [data.fold=hotel] [predictor.fusion=none] [preset=quick] [seed=1]
+# python -m pipelines.stage2_predict [data.fold=hotel] [predictor.fusion=none] [recipe=improved] [preset=quick] [seed=1]
 defaults:
   - _self_
   - data: eth_ucy
   - predictor: social_lstm
+  - recipe: paper      # paper (the reproduction) | improved (own frames, residual on CV, trained as used)
   - preset: paper
   - preset/stage2@_global_: ${preset}
   - override hydra/launcher: parallel

@@ -52,6 +52,7 @@ class Stage2Settings:
     n_samples: int
     plots: bool
     trajectory_plots: int
+    recipe: str = "paper"
 
 
 def settings_from_config(cfg: DictConfig) -> Stage2Settings:
@@ -91,13 +92,16 @@ def settings_from_config(cfg: DictConfig) -> Stage2Settings:
             if not scorer_path.is_file():
                 raise ConfigError(f"scorer.path: no scorer file at {scorer_path} (train one with "
                                   f"`python -m pipelines.stage1_rl` and pass scorer.path=<run dir>/scorer.pt)")
+    recipe = cfg.get("recipe_name", "paper")
+    if not isinstance(recipe, str) or not recipe:
+        raise ConfigError(f"recipe_name must be a non-empty string (set by conf/recipe/), got {recipe!r}")
     require_positive({"n_samples": cfg.eval.n_samples}, "eval")
     if int(cfg.eval.trajectory_plots) < 0:
         raise ConfigError(f"eval.trajectory_plots must be >= 0, got {cfg.eval.trajectory_plots}")
     return Stage2Settings(seed=seed, resume=bool(cfg.resume), predictor=name, data_name=data_name, data=data,
                           synthetic=synthetic, model=model, train=train, scorer_path=scorer_path,
                           n_samples=int(cfg.eval.n_samples), plots=bool(cfg.eval.plots),
-                          trajectory_plots=int(cfg.eval.trajectory_plots))
+                          trajectory_plots=int(cfg.eval.trajectory_plots), recipe=recipe)
 
 
 def prepare_data(settings: Stage2Settings) -> dict[str, WindowSet]:
@@ -236,7 +240,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         log.info("%s: %d windows, %d trajectories", split, len(ws), ws.n_trajectories)
     test_set = sets["test"]
     record: dict[str, Any] = {"fold": settings.data.fold, "data": settings.data_name, "model": settings.predictor,
-                              "fusion": None, "seed": settings.seed,
+                              "fusion": None, "seed": settings.seed, "recipe": settings.recipe,
                               # the all-scene model has no held-out scene: it is scored on the val parts
                               "test_split": "val" if settings.data.fold == ALL_SCENES else "test"}
     base = baseline_metrics(test_set)

@@ -129,6 +129,8 @@ def rollout_with_gaussians(model: SocialLSTM, observed: torch.Tensor, pairs: Pai
     """
     result = rollout(model, observed, pairs, scorer, obs_len, pred_len, dt)
     frames = torch.cat([result.inputs, result.predictions[:, -1:]], dim=1)  # the last frame is never fed
+    if result.gaussians is not None:  # the `improved` model's rollout carries its (world) Gaussians
+        return result, result.gaussians, frames[:, obs_len - 1:-1] + result.gaussians.mu
     was_training = model.training
     model.eval()
     try:

@@ -35,6 +35,7 @@ import torch
 from torch import Tensor, nn
 
 FUSIONS = ("embed", "weighted", "none")
+FRAMES = ("world", "local")
 
 
 @dataclass
@@ -50,10 +51,28 @@ class ModelConfig:
     log_sigma_min: float = -6.0  # clamp of log sigma (metres): sigma in [2.5 mm, 20 m]
     log_sigma_max: float = 3.0
     rho_max: float = 1.0 - 1e-4  # |rho| <= rho_max keeps the covariance positive definite
+    # the `improved` recipe (conf/recipe/improved.yaml); the defaults are the paper's model
+    frame: str = "world"  # world: world-frame displacements | local: each pedestrian in its own frame
+    cv_residual: bool = False  # the mean is a residual on constant velocity (zero-initialised: untrained = CV)
+    reflect_average: bool = False  # average the scene with its mirror image: exact reflection equivariance
+    still_speed: float = 0.0  # m/s; observed speeds all below it = standing: predicted exactly still (0 = off)
 
     def __post_init__(self) -> None:
         if self.fusion not in FUSIONS:
             raise ValueError(f"predictor.fusion must be one of {FUSIONS}, got {self.fusion!r}")
+        if self.frame not in FRAMES:
+            raise ValueError(f"predictor.frame must be one of {FRAMES}, got {self.frame!r}")
+        for name in ("cv_residual", "reflect_average"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"predictor.{name} must be true or false, got {getattr(self, name)!r}")
+        if isinstance(self.still_speed, bool) or not isinstance(self.still_speed, (int, float)) \
+                or not self.still_speed >= 0:
+            raise ValueError(f"predictor.still_speed must be a number >= 0 (m/s), got {self.still_speed!r}")
+        if self.still_speed > 0 and not self.cv_residual:
+            raise ValueError("predictor.still_speed > 0 needs predictor.cv_residual=true (a standing pedestrian "
+                             "is predicted by constant velocity, i.e. still)")
+        if self.reflect_average and self.frame != "local":
+            raise ValueError("predictor.reflect_average=true needs predictor.frame=local")
         for name in ("embedding_dim", "hidden_dim", "grid_size"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"predictor.{name} must be >= 1, got {getattr(self, name)}")
@@ -70,6 +89,12 @@ class ModelConfig:
     @property
     def uses_attention(self) -> bool:
         return self.fusion != "none"
+
+    @property
+    def stepwise_frames(self) -> bool:
+        """True for the `improved` model, which runs through :mod:`predictor.equivariant`'s rollout
+        (training and test alike); False for the paper's model (``forward`` + :func:`rollout.rollout`)."""
+        return self.frame == "local" or self.cv_residual
 
     @property
     def cell_size(self) -> float:
@@ -172,8 +197,13 @@ def grid_cells(positions: Tensor, pairs: PairIndex, config: ModelConfig) -> tupl
     positions (..., N, 2) -> (inside (..., E) bool, index (..., E) long = i * G^2 + iy * G + ix;
     the index is only meaningful where ``inside``).
     """
+    return grid_cells_from_offsets(positions[..., pairs.j, :] - positions[..., pairs.i, :], pairs, config)
+
+
+def grid_cells_from_offsets(d: Tensor, pairs: PairIndex, config: ModelConfig) -> tuple[Tensor, Tensor]:
+    """:func:`grid_cells` from the pairs' offsets x_j - x_i (..., E, 2), in whatever frame the grid is
+    laid out (the world for the paper's model, the target's own frame for the `improved` one)."""
     G = config.grid_size
-    d = positions[..., pairs.j, :] - positions[..., pairs.i, :]
     cell = torch.floor(d / config.cell_size + G / 2)
     inside = ((cell >= 0) & (cell < G)).all(dim=-1)
     cell = cell.clamp(0, G - 1).long()
@@ -252,6 +282,11 @@ class SocialLSTM(nn.Module):
         self.dropout = nn.Dropout(config.dropout)
         self.cell = nn.LSTMCell(n_parts * E, H)
         self.output = nn.Linear(H, 5)
+        if config.cv_residual:
+            # the mean is a residual on constant velocity: zero it so an untrained model predicts exactly CV
+            with torch.no_grad():
+                self.output.weight[0:2].zero_()
+                self.output.bias[0:2].zero_()
 
     @property
     def input_dim(self) -> int:
@@ -303,6 +338,9 @@ class SocialLSTM(nn.Module):
         0..T-2 (or more frames; extra ones are ignored). Step t sees frame t and predicts the
         displacement into frame t+1. Returns raw outputs (N, T-1, 5).
         """
+        if self.config.stepwise_frames:
+            raise ValueError("this model (predictor.frame=local or predictor.cv_residual=true) runs through "
+                             "predictor.equivariant.local_rollout, not the world-frame teacher-forced forward")
         N, T, _ = positions.shape
         if T < 2:
             raise ValueError(f"forward needs >= 2 frames, got positions of shape {tuple(positions.shape)}")

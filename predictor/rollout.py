@@ -25,7 +25,7 @@ import torch
 from torch import Tensor
 
 from attention_rl.features import Features, finite_difference_velocities, frame_features, last_headings
-from predictor.model import PairIndex, SocialLSTM
+from predictor.model import Gaussian2D, PairIndex, SocialLSTM
 
 logger = logging.getLogger(__name__)
 
@@ -248,6 +248,7 @@ class RolloutResult:
     velocities: Tensor | None  # (W, steps, P_max, 2) scorer-input velocities of each step's frame
     headings: Tensor | None  # (W, steps, P_max)
     features: list[Features] = field(default_factory=list)  # per step, if inspect=True
+    gaussians: Gaussian2D | None = None  # (N, pred_len) world Gaussian of each step (the `improved` model)
 
 
 @torch.no_grad()
@@ -268,6 +269,17 @@ def rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any 
         raise ValueError(f"predictor.fusion={model.config.fusion!r} needs a scorer for the rollout")
     was_training = model.training
     model.eval()
+    if model.config.stepwise_frames:  # the `improved` model: its own frames, residual on CV
+        from predictor.equivariant import local_rollout
+
+        try:
+            res = local_rollout(model, positions, pairs, scorer, obs_len, pred_len, dt, sample=sample,
+                                generator=generator, inspect=inspect)
+        finally:
+            model.train(was_training)
+        return RolloutResult(predictions=res.predictions, inputs=res.inputs, attention=res.attention,
+                             velocities=res.velocities, headings=res.headings, features=res.features,
+                             gaussians=res.gaussians(model.config.rho_max))
     try:
         obs = positions[:, :obs_len].detach().to(torch.float32).clone()
         N = obs.shape[0]

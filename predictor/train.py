@@ -35,6 +35,7 @@ from tqdm.auto import tqdm
 
 from attention_rl.scorer import atomic_torch_save, checked_torch_load
 from predictor import metrics
+from predictor.equivariant import rollout_loss
 from predictor.model import ModelConfig, SocialLSTM, sequence_nll
 from predictor.rollout import (WindowAttention, make_batch, rollout, sample_rollouts, scorer_fingerprint,
                                size_sorted_batches, window_attention)
@@ -42,6 +43,10 @@ from predictor.rollout import (WindowAttention, make_batch, rollout, sample_roll
 log = logging.getLogger(__name__)
 
 CHECKPOINT_VERSION = 1
+OPTIMIZERS = ("rmsprop", "adamw")
+SCHEDULES = ("constant", "cosine")
+LOSSES = ("teacher_forced_nll", "rollout")
+AUGMENTS = ("none", "reflect", "rotate_reflect")
 METRIC_FIELDS = ("epoch", "train_loss", "val_loss", "val_ade", "val_fde", "seconds")
 
 
@@ -77,10 +82,36 @@ class TrainConfig:
     progress_bar: bool = False  # a tqdm bar over each epoch's batches (the pipeline turns it on)
     eval_batch_windows: int = 256  # windows per rollout batch at validation / test time
     eval_max_pairs: int = 400_000  # padded scorer slots per rollout batch (memory bound)
+    # the `improved` recipe (conf/recipe/improved.yaml); the defaults are the paper's training
+    optimizer: str = "rmsprop"  # rmsprop | adamw
+    weight_decay: float = 0.0  # AdamW's decoupled weight decay
+    schedule: str = "constant"  # constant (after warm-up) | cosine (decay to lr * min_lr_ratio at the last epoch)
+    min_lr_ratio: float = 0.0
+    loss: str = "teacher_forced_nll"  # teacher_forced_nll | rollout (free-running, ADE-aligned + small NLL)
+    nll_weight: float = 0.01  # rollout loss: weight of the NLL term (keeps sigma/rho meaningful)
+    fde_weight: float = 0.0  # rollout loss: weight of an extra FDE term
+    augment: str = "none"  # none | reflect | rotate_reflect: random whole-scene transforms of training windows
+    patience: int = 0  # stop after this many epochs without a better validation ADE (0 = never)
+    mirror_in_training: bool = True  # False: train one copy (not the mirror average) on randomly reflected
+    #                                  scenes, half the cost; validation and test still average (the model's setting)
 
     def __post_init__(self) -> None:
         if not self.lr > 0:
             raise ValueError(f"train.lr must be > 0, got {self.lr}")
+        choices = {"optimizer": OPTIMIZERS, "schedule": SCHEDULES, "loss": LOSSES, "augment": AUGMENTS}
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"train.{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        for name in ("weight_decay", "min_lr_ratio", "nll_weight", "fde_weight"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+                raise ValueError(f"train.{name} must be a number >= 0, got {value!r}")
+        if self.min_lr_ratio > 1:
+            raise ValueError(f"train.min_lr_ratio must be <= 1, got {self.min_lr_ratio}")
+        if not isinstance(self.mirror_in_training, bool):
+            raise ValueError(f"train.mirror_in_training must be true or false, got {self.mirror_in_training!r}")
+        if isinstance(self.patience, bool) or not isinstance(self.patience, (int, np.integer)) or self.patience < 0:
+            raise ValueError(f"train.patience must be an integer >= 0, got {self.patience!r}")
         for name in ("epochs", "batch_windows", "eval_batch_windows", "eval_max_pairs", "loss_from_frame"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
@@ -160,6 +191,49 @@ def _append_metrics(path: Path, record: dict[str, Any]) -> None:
         if new:
             w.writeheader()
         w.writerow(record)
+
+
+def lr_schedule(cfg: TrainConfig, batches_per_epoch: int) -> Callable[[int], float]:
+    """Learning-rate factor per optimizer step: linear warm-up, then constant or a cosine decay to
+    ``min_lr_ratio`` at the end of the last epoch (without a decay, validation ADE jumped between epochs)."""
+    warm = int(cfg.warmup_steps)
+    total = max(1, int(cfg.epochs) * max(1, batches_per_epoch))
+
+    def factor(step: int) -> float:
+        up = min(1.0, (step + 1) / warm) if warm else 1.0
+        if cfg.schedule == "constant":
+            return up
+        progress = min(1.0, max(0.0, (step - warm) / max(1, total - warm)))
+        return up * (cfg.min_lr_ratio + (1.0 - cfg.min_lr_ratio) * 0.5 * (1.0 + math.cos(math.pi * progress)))
+
+    return factor
+
+
+def augment_windows(positions: torch.Tensor, pairs: Any, rng: np.random.Generator, kind: str) -> torch.Tensor:
+    """Each window of a batch rotated by a random angle (``rotate_reflect``) and mirrored with probability
+    1/2: whole scenes, so every pedestrian and its neighbours move together."""
+    W = pairs.n_windows
+    theta = rng.uniform(0.0, 2.0 * math.pi, W) if kind == "rotate_reflect" else np.zeros(W)
+    flip = np.where(rng.random(W) < 0.5, -1.0, 1.0)
+    c, s = np.cos(theta), np.sin(theta)
+    a = np.stack((np.stack((c, -s * flip), -1), np.stack((s, c * flip), -1)), -2)  # R @ diag(1, flip)
+    a_rows = torch.as_tensor(a, dtype=positions.dtype, device=positions.device)[pairs.window.to(positions.device)]
+    return torch.einsum("nij,ntj->nti", a_rows, positions)
+
+
+def size_bucketed_batches(windows: Any, order: np.ndarray, batch_windows: int,
+                          rng: np.random.Generator) -> list[np.ndarray]:
+    """Batches of similar-sized windows in a shuffled order: sort the shuffled ``order`` by size (stable,
+    so ties stay shuffled), cut it into batches of ``batch_windows``, shuffle the batches."""
+    sizes = np.diff(np.asarray(windows.window_start))[order]
+    by_size = order[np.argsort(sizes, kind="stable")]
+    batches = [by_size[k:k + batch_windows] for k in range(0, len(by_size), batch_windows)]
+    return [batches[i] for i in rng.permutation(len(batches))]
+
+
+def _epochs_since_best(history: list[dict[str, Any]]) -> int:
+    best = min(range(len(history)), key=lambda k: history[k]["val_ade"])
+    return len(history) - 1 - best
 
 
 def build_model(model_cfg: ModelConfig, device: str = "cpu") -> SocialLSTM:
@@ -286,11 +360,18 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
     if train_cfg.loss_from_frame > T - 1:
         raise ValueError(f"train.loss_from_frame={train_cfg.loss_from_frame} must be <= {T - 1}")
 
+    stepwise = model_cfg.stepwise_frames
+    if train_cfg.loss == "rollout" and not stepwise:
+        raise ValueError("train.loss=rollout runs the improved model's rollout: it needs predictor.frame=local "
+                         "or predictor.cv_residual=true (see conf/recipe/improved.yaml)")
     seed_everything(train_cfg.seed)
     model = build_model(model_cfg, device)
-    opt = torch.optim.RMSprop(model.parameters(), lr=train_cfg.lr, alpha=train_cfg.rmsprop_alpha)
-    warm = int(train_cfg.warmup_steps)
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: min(1.0, (step + 1) / warm) if warm else 1.0)
+    if train_cfg.optimizer == "adamw":
+        opt = torch.optim.AdamW(model.parameters(), lr=train_cfg.lr, weight_decay=train_cfg.weight_decay)
+    else:
+        opt = torch.optim.RMSprop(model.parameters(), lr=train_cfg.lr, alpha=train_cfg.rmsprop_alpha)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_schedule(train_cfg, math.ceil(len(train_set)
+                                                                                   / train_cfg.batch_windows)))
     history: list[dict[str, Any]] = []
     start_epoch, best_ade = 0, math.inf
     fingerprint = scorer_fingerprint(scorer) if (scorer is not None and model_cfg.uses_attention) else None
@@ -316,8 +397,12 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
         csv_path.unlink()
 
     cache = train_cfg.attention_cache_dir
-    train_att = _attention_for(model_cfg, scorer, train_set, cache)
-    val_att = _attention_for(model_cfg, scorer, val_set, cache)
+    if model_cfg.uses_attention and scorer is None:
+        raise ValueError(f"predictor.fusion={model_cfg.fusion!r} needs a scorer")
+    # the improved model calls the scorer inside its rollout (its own frames and initial headings)
+    train_att = None if stepwise else _attention_for(model_cfg, scorer, train_set, cache)
+    val_att = None if stepwise else _attention_for(model_cfg, scorer, val_set, cache)
+    obs_len, pred_len, dt = int(train_set.obs_len), int(train_set.pred_len), float(train_set.dt)
 
     def checkpoint(epoch: int) -> dict[str, Any]:
         return {"format_version": CHECKPOINT_VERSION, "model_config": model_cfg.to_dict(),
@@ -330,25 +415,39 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
         t0 = time.perf_counter()
         model.train()
         order = np.random.default_rng([train_cfg.seed, epoch]).permutation(len(train_set))
+        if stepwise:  # batches of similar-sized windows: the in-rollout scorer's cost is the padded size
+            batches = size_bucketed_batches(train_set, order, train_cfg.batch_windows,
+                                            np.random.default_rng([train_cfg.seed, epoch, 2]))
+        else:
+            batches = [order[k:k + train_cfg.batch_windows] for k in range(0, len(order), train_cfg.batch_windows)]
+        aug_rng = np.random.default_rng([train_cfg.seed, epoch, 1])
         total, count = 0.0, 0
-        starts = range(0, len(order), train_cfg.batch_windows)
-        for k in tqdm(starts, desc=f"epoch {epoch + 1}/{train_cfg.epochs}", unit="batch", leave=False,
-                      disable=not train_cfg.progress_bar, mininterval=2.0, dynamic_ncols=True):
-            b = make_batch(train_set, order[k:k + train_cfg.batch_windows], train_att)
+        for k, ids in enumerate(tqdm(batches, desc=f"epoch {epoch + 1}/{train_cfg.epochs}", unit="batch",
+                                     leave=False, disable=not train_cfg.progress_bar, mininterval=2.0,
+                                     dynamic_ncols=True)):
+            b = make_batch(train_set, ids, train_att)
             pos = b.positions.to(device)
-            raw = model(pos, b.pairs.to(device), None if b.attention is None else b.attention.to(device))
-            loss = sequence_nll(model, raw, pos, F)
+            if stepwise:
+                if train_cfg.augment != "none":
+                    pos = augment_windows(pos, b.pairs, aug_rng, train_cfg.augment)
+                loss, _ = rollout_loss(model, pos, b.pairs.to(device), scorer, obs_len, pred_len, dt,
+                                       teacher_forcing=train_cfg.loss == "teacher_forced_nll",
+                                       nll_weight=train_cfg.nll_weight, fde_weight=train_cfg.fde_weight,
+                                       reflect_average=None if train_cfg.mirror_in_training else False)
+            else:
+                raw = model(pos, b.pairs.to(device), None if b.attention is None else b.attention.to(device))
+                loss = sequence_nll(model, raw, pos, F)
             if not torch.isfinite(loss):
                 raise TrainingDivergedError(
                     f"non-finite training loss {float(loss.detach())} at epoch {epoch + 1}, batch "
-                    f"{k // train_cfg.batch_windows}; last good checkpoint kept at {last_path if last_path.exists() else '(none yet)'}")
+                    f"{k}; last good checkpoint kept at {last_path if last_path.exists() else '(none yet)'}")
             opt.zero_grad(set_to_none=True)
             loss.backward()
             norm = torch.nn.utils.clip_grad_norm_(model.parameters(), train_cfg.grad_clip)
             if not torch.isfinite(norm):
                 raise TrainingDivergedError(
                     f"non-finite gradient norm {float(norm)} at epoch {epoch + 1}, batch "
-                    f"{k // train_cfg.batch_windows}; last good checkpoint kept at "
+                    f"{k}; last good checkpoint kept at "
                     f"{last_path if last_path.exists() else '(none yet)'}")
             opt.step()
             sched.step()
@@ -356,13 +455,16 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
             total += float(loss.detach()) * n
             count += n
         train_loss = total / max(count, 1)
-        val_loss = teacher_forced_loss(model, val_set, val_att, train_cfg.eval_batch_windows, F, device)
         det, _ = predict(model, val_set, scorer, train_cfg.eval_batch_windows, train_cfg.eval_max_pairs, 0,
                          device=device)
         truth = val_set.positions[:, val_set.obs_len:]
+        val_ade, val_fde = metrics.ade(det, truth), metrics.fde(det, truth)
+        if stepwise:  # the mean part of the rollout loss, on the deterministic validation rollout
+            val_loss = val_ade + train_cfg.fde_weight * val_fde
+        else:
+            val_loss = teacher_forced_loss(model, val_set, val_att, train_cfg.eval_batch_windows, F, device)
         record = {"epoch": epoch + 1, "train_loss": train_loss, "val_loss": val_loss,
-                  "val_ade": metrics.ade(det, truth), "val_fde": metrics.fde(det, truth),
-                  "seconds": time.perf_counter() - t0}
+                  "val_ade": val_ade, "val_fde": val_fde, "seconds": time.perf_counter() - t0}
         if not all(math.isfinite(record[k]) for k in ("train_loss", "val_loss")):
             raise TrainingDivergedError(f"non-finite loss at epoch {epoch + 1}: {record}; last good checkpoint "
                                         f"kept at {last_path if last_path.exists() else '(none yet)'}")
@@ -376,4 +478,8 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
             atomic_torch_save(ckpt, best_path)
         _append_metrics(csv_path, record)
         _emit(logger, record)
+        if train_cfg.patience and _epochs_since_best(history) >= train_cfg.patience:
+            _emit(logger, {"early_stop": f"no better validation ADE for {train_cfg.patience} epochs",
+                           "stopped_after_epoch": epoch + 1})
+            break
     return history

@@ -62,14 +62,24 @@ def windows():
     return synthetic_windows([3, 6, 2, 5], seed=11, area=4.0)
 
 
-def _model(fusion):
+IMPROVED = dict(frame="local", cv_residual=True, reflect_average=True, still_speed=0.05)
+
+
+def _model(fusion, recipe="paper"):
     torch.manual_seed(0)
-    return SocialLSTM(ModelConfig(fusion=fusion))
+    if recipe == "paper":
+        return SocialLSTM(ModelConfig(fusion=fusion))
+    model = SocialLSTM(ModelConfig(fusion=fusion, **IMPROVED))
+    with torch.no_grad():  # a residual far from zero (an untrained improved model is plain CV)
+        model.output.weight.normal_(0.0, 0.1)
+        model.output.bias.normal_(0.0, 0.1)
+    return model
 
 
+@pytest.mark.parametrize("recipe", ["paper", "improved"])
 @pytest.mark.parametrize("fusion", FUSIONS)
-def test_rollout_ignores_future_frames(fusion, windows):
-    model = _model(fusion)
+def test_rollout_ignores_future_frames(fusion, recipe, windows):
+    model = _model(fusion, recipe)
     use = fusion != "none"
     batch = make_batch(windows, np.arange(len(windows)))
 
@@ -106,9 +116,10 @@ def test_rollout_ignores_future_frames(fusion, windows):
     assert not torch.equal(ref.predictions, res.predictions)
 
 
+@pytest.mark.parametrize("recipe", ["paper", "improved"])
 @pytest.mark.parametrize("fusion", FUSIONS)
-def test_sampled_rollouts_ignore_future_frames(fusion, windows):
-    model = _model(fusion)
+def test_sampled_rollouts_ignore_future_frames(fusion, recipe, windows):
+    model = _model(fusion, recipe)
     scorer = random_scorer(7) if fusion != "none" else None
     batch = make_batch(windows, np.arange(len(windows)))
     outs = []
@@ -120,10 +131,11 @@ def test_sampled_rollouts_ignore_future_frames(fusion, windows):
     assert not torch.equal(outs[0][0], outs[0][1])  # samples differ from each other
 
 
+@pytest.mark.parametrize("recipe", ["paper", "improved"])
 @pytest.mark.parametrize("fusion", ["embed", "none"])
-def test_evaluation_path_ignores_future_frames(fusion, windows):
+def test_evaluation_path_ignores_future_frames(fusion, recipe, windows):
     """predict() (used by evaluate and validation) on a WindowSet whose futures are NaN."""
-    model = _model(fusion)
+    model = _model(fusion, recipe)
     scorer = random_scorer(7) if fusion != "none" else None
     corrupted = windows.subset(np.arange(len(windows)))
     corrupted.positions[:, OBS:] = np.nan

@@ -1,4 +1,2 @@
 # @package _global_
-# Stage 2 as the paper trains it: 30 epochs of RMSprop at lr 0.003.
-train:
-  epochs: 30
+# Stage 2 at full length: the recipe (conf/recipe/) sets the epochs, 30 for `paper`.

@@ -1,0 +1,26 @@
+# @package _global_
+# Stage 2 as issue 12 rebuilt it: the same network as `paper`, but each pedestrian in its own frame
+# (equivariant to rotating, reflecting and shifting the scene), the mean a residual on constant velocity
+# (untrained = CV; standing pedestrians stay still), trained on its own free-running 12-step rollout
+# (mean Euclidean error + a small NLL for sigma/rho), AdamW with a cosine schedule.
+recipe_name: improved
+predictor:
+  frame: local
+  cv_residual: true
+  reflect_average: true     # the scene and its mirror image averaged: exact reflection equivariance
+  still_speed: 0.05         # m/s: observed speeds all below it = standing, predicted exactly still
+train:
+  optimizer: adamw
+  lr: 0.001
+  weight_decay: 0.0001
+  schedule: cosine
+  min_lr_ratio: 0.01
+  warmup_steps: 50
+  loss: rollout
+  nll_weight: 0.01
+  fde_weight: 0.0
+  augment: reflect          # with mirror_in_training=false: one copy on randomly mirrored scenes
+  mirror_in_training: false # half the training cost; validation and test use the mirror average
+  patience: 0
+  epochs: 6
+  batch_windows: 16

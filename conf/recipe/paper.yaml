@@ -1,0 +1,24 @@
+# @package _global_
+# The paper's stage 2 training, the reproduction (DESIGN.md "Stage 2 model"): world-frame displacements,
+# teacher forcing, bivariate Gaussian NLL over every step, RMSprop lr 0.003, 30 epochs.
+# Kept runnable and reported even where it loses to constant velocity.
+recipe_name: paper
+predictor:
+  frame: world
+  cv_residual: false
+  reflect_average: false
+  still_speed: 0.0
+train:
+  optimizer: rmsprop
+  lr: 0.003
+  weight_decay: 0.0
+  schedule: constant
+  min_lr_ratio: 0.0
+  warmup_steps: 100
+  loss: teacher_forced_nll
+  loss_from_frame: 1
+  augment: none
+  mirror_in_training: true
+  patience: 0
+  epochs: 30
+  batch_windows: 16

@@ -1,0 +1,217 @@
+"""Stage 2's `improved` recipe: equivariance of the whole rollout on real windows, exactly constant velocity
+when untrained, no drift for standing pedestrians, training through the rollout, the recipes' configs."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from _stage2_synth import synthetic_windows
+from attention_rl.scorer import load_scorer, random_scorer
+from predictor import baselines
+from predictor.data import DataConfig, load_split, resolve_data_root
+from predictor.equivariant import local_rollout, rollout_loss
+from predictor.model import ModelConfig, SocialLSTM
+from predictor.rollout import make_batch, rollout
+from predictor.train import TrainConfig, load_checkpoint, predict, train
+
+torch.set_num_threads(1)  # tiny tensors: a second thread only adds contention on a shared machine
+
+IMPROVED = dict(frame="local", cv_residual=True, reflect_average=True, still_speed=0.05)
+REPO = Path(__file__).resolve().parents[1]
+
+
+def improved_model(fusion: str, seed: int = 0, trained_like: bool = True) -> SocialLSTM:
+    """An improved model; ``trained_like`` gives its residual rows random weights (an untrained one
+    predicts exactly CV, which would make equivariance trivially true)."""
+    torch.manual_seed(seed)
+    model = SocialLSTM(ModelConfig(fusion=fusion, **IMPROVED)).eval()
+    if trained_like:
+        with torch.no_grad():
+            model.output.weight.normal_(0.0, 0.1)
+            model.output.bias.normal_(0.0, 0.1)
+    return model
+
+
+@pytest.fixture(scope="module")
+def real_batch(tmp_path_factory):
+    """Every 6th HOTEL test window (50 windows, ~170 pedestrians) of the real data."""
+    try:
+        root = resolve_data_root(None)
+    except FileNotFoundError as exc:
+        pytest.skip(f"ETH/UCY data not available: {exc}")
+    ws = load_split(DataConfig(root=str(root), fold="hotel", cache_dir=str(tmp_path_factory.mktemp("w"))), "test")
+    return make_batch(ws, np.arange(0, len(ws), 6))
+
+
+@pytest.fixture(scope="module")
+def scorer():
+    return load_scorer(REPO / "attention_rl" / "assets" / "scorer.pt")
+
+
+def _rotation(theta: float) -> torch.Tensor:
+    return torch.tensor([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]],
+                        dtype=torch.float64)
+
+
+TRANSFORMS = {
+    "rotate": (_rotation(0.7), (3.0, -7.0)),
+    "reflect": (torch.tensor([[1.0, 0.0], [0.0, -1.0]], dtype=torch.float64), (-2.5, 4.0)),
+    "reflect_diagonal": (_rotation(2.1) @ torch.tensor([[1.0, 0.0], [0.0, -1.0]], dtype=torch.float64), (10.0, 1.0)),
+    "shift": (torch.eye(2, dtype=torch.float64), (123.0, -45.0)),
+}
+
+
+@pytest.mark.parametrize("fusion", ["embed", "none"])
+def test_whole_rollout_is_equivariant_on_real_windows(fusion, real_batch, scorer):
+    """Rotating / reflecting / shifting a whole real scene does the same to all 12 predicted positions."""
+    model = improved_model(fusion).double()
+    pos = real_batch.positions.double()
+    use = scorer if fusion != "none" else None
+    ref = rollout(model, pos, real_batch.pairs, use, 8, 12, 0.4).predictions
+    assert (ref - pos[:, 8:]).norm(dim=-1).mean() > 0.05  # the residual really acts (not plain CV)
+    for name, (A, shift) in TRANSFORMS.items():
+        b = torch.tensor(shift, dtype=torch.float64)
+        got = rollout(model, pos @ A.T + b, real_batch.pairs, use, 8, 12, 0.4).predictions
+        err = (got - (ref @ A.T + b)).abs().max().item()
+        assert err < 1e-5, (name, err)
+
+
+@pytest.mark.parametrize("fusion", ["embed", "none"])
+def test_untrained_improved_model_predicts_constant_velocity(fusion, real_batch, scorer):
+    model = improved_model(fusion, trained_like=False)
+    obs = real_batch.positions[:, :8]
+    got = rollout(model, obs, real_batch.pairs, scorer if fusion != "none" else None, 8, 12, 0.4).predictions
+    cv = torch.from_numpy(baselines.constant_velocity(obs.numpy(), 12))
+    still = (obs[:, 1:] - obs[:, :-1]).norm(dim=-1).div(0.4).lt(0.05).all(dim=1)
+    cv[still] = obs[still, -1:].expand(-1, 12, -1)  # standing pedestrians: exactly still (CV up to 2 cm/step)
+    assert (got - cv).abs().max().item() < 1e-5
+
+
+def test_standing_pedestrian_does_not_drift():
+    """A still (or sub-2 cm jittering) pedestrian stays exactly where it is, next to walkers, with a model
+    whose residual is far from zero; a walker still moves."""
+    t = torch.arange(8, dtype=torch.float32)[:, None]
+    still = torch.tensor([1.0, 2.0]).expand(8, 2)
+    jitter = torch.tensor([1.5, 1.0]) + 0.005 * torch.tensor([[1.0, -1.0]]) * (t % 2)
+    walker = torch.tensor([0.0, 0.0]) + t * torch.tensor([0.45, 0.1])
+    pos = torch.stack((still, jitter, walker))
+    from predictor.model import PairIndex
+
+    pairs = PairIndex.from_sizes([3])
+    for fusion in ("embed", "none"):
+        model = improved_model(fusion, seed=5)
+        with torch.no_grad():
+            model.output.bias[0:2] = torch.tensor([0.3, -0.2])  # a strong push everywhere
+        pred = rollout(model, pos, pairs, random_scorer(2) if fusion != "none" else None, 8, 12, 0.4).predictions
+        assert torch.equal(pred[0], still[-1].expand(12, 2))
+        assert torch.equal(pred[1], jitter[-1].expand(12, 2))
+        assert (pred[2, -1] - walker[-1]).norm() > 1.0
+
+
+def test_training_backpropagates_through_the_free_running_rollout():
+    ws = synthetic_windows([3, 4, 2], seed=4)
+    b = make_batch(ws, np.arange(len(ws)))
+    model = improved_model("embed", trained_like=False).train()
+    loss, parts = rollout_loss(model, b.positions, b.pairs, random_scorer(1), 8, 12, 0.4)
+    loss.backward()
+    assert set(parts) == {"ade", "fde", "nll"}
+    # the residual's output rows start at zero and get a gradient; so do the layers below them
+    assert model.output.weight.grad[0:2].abs().sum() > 0
+    assert model.position_embedding.weight.grad.abs().sum() > 0
+    assert model.attention_input.weight.grad.abs().sum() > 0
+
+
+def test_rollout_world_gaussians_match_the_means():
+    ws = synthetic_windows([3, 5], seed=2)
+    b = make_batch(ws, np.arange(len(ws)))
+    model = improved_model("none")
+    res = rollout(model, b.positions, b.pairs, None, 8, 12, 0.4)
+    frames = torch.cat([res.inputs, res.predictions[:, -1:]], dim=1)
+    assert torch.allclose(frames[:, 7:-1] + res.gaussians.mu, res.predictions, atol=1e-5)
+    assert torch.isfinite(res.gaussians.sigma).all() and (res.gaussians.rho.abs() < 1).all()
+
+
+def test_sampled_improved_rollouts_spread_and_stay_finite():
+    ws = synthetic_windows([3, 5], seed=2)
+    b = make_batch(ws, np.arange(len(ws)))
+    model = improved_model("none")
+    det, samples = predict(model, ws, None, n_samples=4, seed=0)
+    assert np.isfinite(samples).all() and samples.shape == (4, ws.n_trajectories, 12, 2)
+    assert not np.allclose(samples[0], samples[1])
+    with torch.no_grad():
+        again = local_rollout(model, b.positions, b.pairs).predictions.numpy()
+    assert np.allclose(det[b.rows], again, atol=1e-6)  # predict() is the same rollout, batched by size
+
+
+def test_tiny_improved_training_runs_and_beats_its_start(tmp_path):
+    train_set = synthetic_windows([3, 4, 2, 5, 3, 4, 2, 3] * 2, seed=0)
+    val_set = synthetic_windows([3, 2, 4], seed=1)
+    cfg = TrainConfig(epochs=3, batch_windows=4, seed=3, num_threads=1, attention_cache_dir=None,
+                      eval_batch_windows=8, optimizer="adamw", lr=0.003, schedule="cosine", warmup_steps=2,
+                      loss="rollout", nll_weight=0.01, augment="rotate_reflect")
+    hist = train(ModelConfig(fusion="embed", dropout=0.0, **IMPROVED), cfg, train_set, val_set, random_scorer(1),
+                 tmp_path / "run")
+    assert len(hist) == 3 and all(np.isfinite(h["val_ade"]) for h in hist)
+    model, ckpt = load_checkpoint(tmp_path / "run" / "checkpoints" / "best.pt")
+    assert model.config.frame == "local" and ckpt["train_config"]["loss"] == "rollout"
+    untrained = improved_model("embed", trained_like=False)
+    scorer = random_scorer(1)
+    truth = val_set.positions[:, 8:]
+    start = np.linalg.norm(predict(untrained, val_set, scorer)[0] - truth, axis=-1).mean()
+    assert min(h["val_ade"] for h in hist) <= start + 1e-6
+
+
+def test_early_stopping_on_validation(tmp_path):
+    train_set = synthetic_windows([3, 4, 2, 5], seed=0)
+    val_set = synthetic_windows([3, 2], seed=1)
+    cfg = TrainConfig(epochs=30, batch_windows=4, seed=0, num_threads=1, attention_cache_dir=None, lr=1e-9,
+                      optimizer="adamw", loss="rollout", patience=2)
+    hist = train(ModelConfig(fusion="none", **IMPROVED), cfg, train_set, val_set, None, tmp_path / "run")
+    assert len(hist) < 30
+
+
+def test_bad_recipe_values_name_the_key():
+    with pytest.raises(ValueError, match="predictor.frame"):
+        ModelConfig(frame="polar")
+    with pytest.raises(ValueError, match="predictor.still_speed"):
+        ModelConfig(still_speed=-1.0)
+    with pytest.raises(ValueError, match="predictor.cv_residual"):
+        ModelConfig(still_speed=0.1)
+    with pytest.raises(ValueError, match="predictor.frame=local"):
+        ModelConfig(reflect_average=True)
+    for key, value in (("optimizer", "sgd"), ("schedule", "step"), ("loss", "mse"), ("augment", "flip"),
+                       ("nll_weight", -1.0), ("patience", -1)):
+        with pytest.raises(ValueError, match=f"train.{key}"):
+            TrainConfig(**{key: value})
+    with pytest.raises(ValueError, match="train.loss=rollout"):
+        train(ModelConfig(fusion="none"), TrainConfig(loss="rollout", attention_cache_dir=None),
+              synthetic_windows([2]), synthetic_windows([2]), None, "/tmp/never")
+
+
+def _compose(*overrides: str):
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        return compose(config_name="stage2", overrides=list(overrides))
+
+
+def test_paper_recipe_is_the_default_and_is_todays_training():
+    from pipelines.config import build
+
+    cfg = _compose()
+    assert cfg.recipe_name == "paper"
+    model = build(ModelConfig, cfg.predictor, "predictor", ignore=("name",))
+    assert model == ModelConfig()  # world frame, no residual, no mirror average, no standing rule
+    t = cfg.train
+    assert (t.optimizer, t.lr, t.epochs, t.loss, t.loss_from_frame, t.schedule, t.batch_windows) == (
+        "rmsprop", 0.003, 30, "teacher_forced_nll", 1, "constant", 16)
+    quick = _compose("preset=quick", "recipe=improved")
+    assert quick.recipe_name == "improved" and quick.train.epochs == 2  # the preset still shortens the run
+    improved = _compose("recipe=improved")
+    assert improved.predictor.frame == "local" and improved.train.loss == "rollout"
+    assert build(ModelConfig, improved.predictor, "predictor", ignore=("name",)).stepwise_frames
