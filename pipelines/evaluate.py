@@ -55,7 +55,7 @@ def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str]:
 def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Score the checkpoint on the configured data; returns what metrics.json holds."""
     from predictor.api import resolve_checkpoint, scorer_for, shipped_scorer
-    from predictor.train import evaluate, load_checkpoint
+    from predictor.train import evaluate, load_checkpoint, recipe_of
 
     started = time.perf_counter()
     seed_everything(cfg.seed)
@@ -85,6 +85,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     base = baseline_metrics(windows)
     record: dict[str, Any] = {
         "fold": fold, "data": kind, "model": "social_lstm", "fusion": model.config.fusion, "seed": int(cfg.seed),
+        "recipe": recipe_of(checkpoint, model),
         "ade": result["ade"], "fde": result["fde"],
         "ade_best_of_20": result.get(f"ade_best_of_{n}") if n == 20 else None,
         "fde_best_of_20": result.get(f"fde_best_of_{n}") if n == 20 else None,

@@ -140,7 +140,7 @@ def tensorboard_logger(run_dir: Path):
             if key != "epoch" and isinstance(value, (int, float)):
                 writer.add_scalar(f"stage2/{key}", value, epoch)
         writer.flush()
-        log.info("epoch %d: train NLL %.4f  val NLL %.4f  val ADE %.3f  val FDE %.3f  (%.1f s)", epoch,
+        log.info("epoch %d: train loss %.4f  val loss %.4f  val ADE %.3f  val FDE %.3f  (%.1f s)", epoch,
                  record["train_loss"], record["val_loss"], record["val_ade"], record["val_fde"], record["seconds"])
 
     return emit, writer

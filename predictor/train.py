@@ -236,6 +236,15 @@ def _epochs_since_best(history: list[dict[str, Any]]) -> int:
     return len(history) - 1 - best
 
 
+def recipe_of(checkpoint: dict[str, Any], model: SocialLSTM) -> str:
+    """The recipe a checkpoint was trained by: the one it records, else told from its model
+    (checkpoints from before conf/recipe/ are all `paper`)."""
+    recorded = checkpoint.get("recipe")
+    if isinstance(recorded, str) and recorded:
+        return recorded
+    return "improved" if model.config.stepwise_frames else "paper"
+
+
 def build_model(model_cfg: ModelConfig, device: str = "cpu") -> SocialLSTM:
     return SocialLSTM(model_cfg).to(device)
 
