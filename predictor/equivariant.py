@@ -264,6 +264,9 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
     mirror_cov = x.new_tensor(_MIRROR_COV)
     inputs = list(obs.unbind(1))
     preds, means, covs = [], [], []
+    per_trajectory = sample and cfg.sampling == "trajectory" and teacher is None
+    if per_trajectory:
+        sample = False  # the deterministic rollout, then one correlated draw per trajectory (below)
     for k in range(pred_len):
         g = gaussian_from_raw(out, cfg)
         to_w = Q @ cur_frames  # each row's own frame -> world
@@ -310,8 +313,18 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
                 scorer_heading = fr.headings[:, -1]
         out, state = _step(model, d_c, new_c, cur_frames, state, pairs_k, att)
         last = new_c
+    predictions = torch.stack(preds, dim=1)
+    if per_trajectory:
+        # one standard normal draw z per trajectory: offsets sum_{m<=k} L_m z, L_m the Cholesky factor of step
+        # m's covariance. Step errors of a walker are strongly correlated (a turn, a slower pace); feeding an
+        # independent draw back each step through the CV base made the spread grow wrongly (HOTEL validation,
+        # best-of-20 ADE/FDE: 0.42/0.67 fed back, 0.33/0.60 independent, 0.27/0.48 correlated).
+        cov = torch.stack(covs, dim=1)
+        z = torch.randn((N, 1, 2, 1), generator=generator, dtype=dtype, device=dev)
+        chol = torch.linalg.cholesky(cov + 1e-12 * torch.eye(2, dtype=dtype, device=dev))
+        predictions = predictions + torch.cumsum((chol @ z)[..., 0], dim=1)
     return LocalRollout(
-        predictions=torch.stack(preds, dim=1), inputs=torch.stack(inputs, dim=1),
+        predictions=predictions, inputs=torch.stack(inputs, dim=1),
         mean_displacements=torch.stack(means, dim=1), covariances=torch.stack(covs, dim=1),
         attention=torch.stack(att_steps)[:, :E] if use_att else None,
         velocities=torch.cat(vel_steps, dim=1) if use_att else None,

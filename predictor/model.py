@@ -36,6 +36,7 @@ from torch import Tensor, nn
 
 FUSIONS = ("embed", "weighted", "none")
 FRAMES = ("world", "local")
+SAMPLINGS = ("step", "trajectory")
 
 
 @dataclass
@@ -56,6 +57,8 @@ class ModelConfig:
     cv_residual: bool = False  # the mean is a residual on constant velocity (zero-initialised: untrained = CV)
     reflect_average: bool = False  # average the scene with its mirror image: exact reflection equivariance
     still_speed: float = 0.0  # m/s; observed speeds all below it = standing: predicted exactly still (0 = off)
+    sampling: str = "step"  # improved model's samples: step (feed back a draw each step) | trajectory (one
+    #                         draw per trajectory, its offsets summed over the steps' covariances)
 
     def __post_init__(self) -> None:
         if self.fusion not in FUSIONS:
@@ -71,6 +74,8 @@ class ModelConfig:
         if self.still_speed > 0 and not self.cv_residual:
             raise ValueError("predictor.still_speed > 0 needs predictor.cv_residual=true (a standing pedestrian "
                              "is predicted by constant velocity, i.e. still)")
+        if self.sampling not in SAMPLINGS:
+            raise ValueError(f"predictor.sampling must be one of {SAMPLINGS}, got {self.sampling!r}")
         if self.reflect_average and self.frame != "local":
             raise ValueError("predictor.reflect_average=true needs predictor.frame=local")
         for name in ("embedding_dim", "hidden_dim", "grid_size"):

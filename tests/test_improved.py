@@ -21,7 +21,7 @@ from predictor.train import TrainConfig, load_checkpoint, predict, train
 
 torch.set_num_threads(1)  # tiny tensors: a second thread only adds contention on a shared machine
 
-IMPROVED = dict(frame="local", cv_residual=True, reflect_average=True, still_speed=0.05)
+IMPROVED = dict(frame="local", cv_residual=True, reflect_average=True, still_speed=0.05, sampling="trajectory")
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -146,6 +146,14 @@ def test_sampled_improved_rollouts_spread_and_stay_finite():
     with torch.no_grad():
         again = local_rollout(model, b.positions, b.pairs).predictions.numpy()
     assert np.allclose(det[b.rows], again, atol=1e-6)  # predict() is the same rollout, batched by size
+
+
+def test_step_sampling_feeds_draws_back_and_stays_finite():
+    ws = synthetic_windows([3, 5], seed=2)
+    torch.manual_seed(0)
+    model = SocialLSTM(ModelConfig(fusion="none", **(IMPROVED | {"sampling": "step"}))).eval()
+    _, samples = predict(model, ws, None, n_samples=3, seed=0)
+    assert np.isfinite(samples).all() and not np.allclose(samples[0], samples[1])
 
 
 def test_tiny_improved_training_runs_and_beats_its_start(tmp_path):

@@ -62,7 +62,7 @@ def windows():
     return synthetic_windows([3, 6, 2, 5], seed=11, area=4.0)
 
 
-IMPROVED = dict(frame="local", cv_residual=True, reflect_average=True, still_speed=0.05)
+IMPROVED = dict(frame="local", cv_residual=True, reflect_average=True, still_speed=0.05, sampling="trajectory")
 
 
 def _model(fusion, recipe="paper"):

@@ -9,6 +9,7 @@ predictor:
   cv_residual: true
   reflect_average: true     # the scene and its mirror image averaged: exact reflection equivariance
   still_speed: 0.05         # m/s: observed speeds all below it = standing, predicted exactly still
+  sampling: trajectory      # best-of-20 draws: one correlated draw per trajectory (chosen on HOTEL validation)
 train:
   optimizer: adamw
   lr: 0.001

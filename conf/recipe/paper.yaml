@@ -8,6 +8,7 @@ predictor:
   cv_residual: false
   reflect_average: false
   still_speed: 0.0
+  sampling: step
 train:
   optimizer: rmsprop
   lr: 0.003
