@@ -223,3 +223,15 @@ def test_paper_recipe_is_the_default_and_is_todays_training():
     improved = _compose("recipe=improved")
     assert improved.predictor.frame == "local" and improved.train.loss == "rollout"
     assert build(ModelConfig, improved.predictor, "predictor", ignore=("name",)).stepwise_frames
+
+
+def test_size_bucketed_batches_cover_every_window_once():
+    from predictor.train import size_bucketed_batches
+
+    ws = synthetic_windows([3, 9, 2, 5, 3, 7, 2, 4, 6], seed=0)
+    rng = np.random.default_rng(0)
+    batches = size_bucketed_batches(ws, rng.permutation(len(ws)), 4, rng)
+    assert sorted(np.concatenate(batches).tolist()) == list(range(len(ws)))
+    assert all(len(b) <= 4 for b in batches)
+    sizes = np.diff(ws.window_start)
+    assert sum(sizes[b].max() - sizes[b].min() for b in batches) <= 5  # similar sizes in each batch
