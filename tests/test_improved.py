@@ -235,3 +235,27 @@ def test_size_bucketed_batches_cover_every_window_once():
     assert all(len(b) <= 4 for b in batches)
     sizes = np.diff(ws.window_start)
     assert sum(sizes[b].max() - sizes[b].min() for b in batches) <= 5  # similar sizes in each batch
+
+
+def test_improved_training_resumes_identically_after_a_crash(tmp_path):
+    """Killed after epoch 1 of 3 (cosine schedule, bucketed batches, augmentation, dropout) and resumed:
+    the same history and weights as the uninterrupted run."""
+    train_set = synthetic_windows([3, 4, 2, 5, 3, 4], seed=0)
+    val_set = synthetic_windows([3, 2], seed=1)
+    cfg = TrainConfig(epochs=3, batch_windows=2, seed=1, num_threads=1, attention_cache_dir=None,
+                      optimizer="adamw", lr=0.003, schedule="cosine", warmup_steps=2, loss="rollout",
+                      augment="reflect", mirror_in_training=False)
+    mcfg = ModelConfig(fusion="none", dropout=0.1, **IMPROVED)
+    full = train(mcfg, cfg, train_set, val_set, None, tmp_path / "full")
+
+    def crash(record):
+        if record.get("epoch") == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(mcfg, cfg, train_set, val_set, None, tmp_path / "part", logger=crash)
+    resumed = train(mcfg, cfg, train_set, val_set, None, tmp_path / "part", resume=True)
+    assert [h["epoch"] for h in resumed] == [1, 2, 3]
+    for a, b in zip(full, resumed):
+        for k in ("train_loss", "val_ade", "val_fde"):
+            assert a[k] == pytest.approx(b[k], rel=1e-6, abs=1e-7), (a["epoch"], k)
