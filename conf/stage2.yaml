@@ -4,7 +4,7 @@ defaults:
   - _self_
   - data: eth_ucy
   - predictor: social_lstm
-  - recipe: paper      # paper (the reproduction) | improved (own frames, residual on CV, trained as used)
+  - recipe: improved   # improved (own frames, residual on CV, trained as used) | paper (the reproduction)
   - preset: paper
   - preset/stage2@_global_: ${preset}
   - override hydra/launcher: parallel

@@ -24,7 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, code_revision, require_int, seed_everything, set_threads
-from pipelines.stage2_predict import baseline_metrics, json_ready
+from pipelines.stage2_predict import json_ready
 from predictor.data import DataConfig, WindowSet, load_split, resolve_data_root
 from predictor.own_data import FilesConfig, load_dir
 
@@ -56,7 +56,8 @@ def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str]:
 def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Score the checkpoint on the configured data; returns what metrics.json holds."""
     from predictor.api import resolve_checkpoint, scorer_for, shipped_scorer
-    from predictor.train import evaluate, load_checkpoint, recipe_of
+    from predictor.evaluation import evaluation_record
+    from predictor.train import load_checkpoint, recipe_of
 
     started = time.perf_counter()
     seed_everything(cfg.seed)
@@ -80,19 +81,13 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
                           f"{windows.obs_len + windows.pred_len} consecutive frames of at least "
                           f"{cfg.data.get('min_peds', 2)} pedestrians; see {run_dir / 'data_report.json'}")
     n = int(cfg.eval.n_samples)
-    result = evaluate(model, windows, scorer, n_samples=n, seed=int(cfg.seed),
-                      batch_windows=int(cfg.eval.batch_windows), max_pairs=int(cfg.eval.max_pairs),
-                      device=cfg.eval.device)
-    base = baseline_metrics(windows)
+    result = evaluation_record(model, windows, scorer, n_samples=n, seed=int(cfg.seed),
+                               batch_windows=int(cfg.eval.batch_windows), max_pairs=int(cfg.eval.max_pairs),
+                               device=cfg.eval.device)
+    base = result["baselines"]
     record: dict[str, Any] = {
         "fold": fold, "data": kind, "model": "social_lstm", "fusion": model.config.fusion, "seed": int(cfg.seed),
-        "recipe": recipe_of(checkpoint, model),
-        "ade": result["ade"], "fde": result["fde"],
-        "ade_best_of_20": result.get(f"ade_best_of_{n}") if n == 20 else None,
-        "fde_best_of_20": result.get(f"fde_best_of_{n}") if n == 20 else None,
-        f"ade_best_of_{n}": result.get(f"ade_best_of_{n}"), f"fde_best_of_{n}": result.get(f"fde_best_of_{n}"),
-        "n_windows": result["n_windows"], "n_trajectories": result["n_trajectories"],
-        "per_file": result["per_file"], "baselines": base,
+        "recipe": recipe_of(checkpoint, model), **result,
         "checkpoint": str(checkpoint_path), "checkpoint_epoch": checkpoint.get("epoch"),
         "scorer": None if scorer is None else str(cfg.scorer.path
                                                   or shipped_scorer(checkpoint.get("scorer_fingerprint"))),

@@ -25,13 +25,12 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, code_revision, repo_root, require_positive, seed_everything
-from predictor import baselines, metrics
 from predictor.data import ALL_SCENES, DataConfig, WindowSet, load_split
+from predictor.evaluation import BASELINES, evaluation_record, model_metrics
 
 log = logging.getLogger("stage2")
 
 PREDICTORS = ("social_lstm", "constant_velocity", "linear")
-BASELINES = {"constant_velocity": baselines.constant_velocity, "linear": baselines.linear_fit}
 
 
 def default_scorer_path() -> Path:
@@ -114,16 +113,6 @@ def prepare_data(settings: Stage2Settings) -> dict[str, WindowSet]:
         root = make_synthetic_dataset(data.root, settings.synthetic)
         data = dataclasses.replace(data, root=str(root))
     return {split: load_split(data, split) for split in ("train", "val", "test")}
-
-
-def baseline_metrics(test_set: WindowSet) -> dict[str, dict[str, Any]]:
-    """Constant velocity and linear fits on exactly the windows the model is scored on."""
-    truth = test_set.future()
-    out = {}
-    for name, fn in BASELINES.items():
-        pred = fn(test_set.observed(), test_set.pred_len)
-        out[name] = metrics.summary(pred, truth, test_set.traj_file_stem)
-    return out
 
 
 def tensorboard_logger(run_dir: Path):
@@ -244,16 +233,18 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
                               "fusion": None, "seed": settings.seed, "recipe": settings.recipe,
                               # the all-scene model has no held-out scene: it is scored on the val parts
                               "test_split": "val" if settings.data.fold == ALL_SCENES else "test"}
-    base = baseline_metrics(test_set)
+    reference = evaluation_record(None, test_set)  # constant velocity, linear and the truth's Col-I
+    base = reference["baselines"]
 
     if settings.predictor in BASELINES:
-        result = base[settings.predictor]
+        result = base[settings.predictor]  # one pedestrian at a time: alone = with neighbours
         record |= {"ade": result["ade"], "fde": result["fde"], "ade_best_of_20": None, "fde_best_of_20": None,
+                   "ade_alone": result["ade"], "fde_alone": result["fde"], "col_pred": result["col_pred"],
                    "n_windows": len(test_set), "n_trajectories": test_set.n_trajectories,
                    "per_file": result["per_file"]}
     else:
         from attention_rl.scorer import load_scorer
-        from predictor.train import evaluate, load_checkpoint, train
+        from predictor.train import load_checkpoint, train
 
         scorer = load_scorer(settings.scorer_path) if settings.scorer_path else None
         emit, writer = tensorboard_logger(run_dir)
@@ -263,22 +254,16 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         best = Path(run_dir) / settings.train.checkpoint_dir / "best.pt"
         model, ckpt = load_checkpoint(best)
         log.info("evaluating the best checkpoint (epoch %d) on %d test windows", ckpt["epoch"], len(test_set))
-        result = evaluate(model, test_set, scorer, n_samples=settings.n_samples, seed=settings.seed,
-                          batch_windows=settings.train.eval_batch_windows, max_pairs=settings.train.eval_max_pairs)
-        n = settings.n_samples
-        record |= {"fusion": settings.model.fusion, "ade": result["ade"], "fde": result["fde"],
-                   "ade_best_of_20": result.get(f"ade_best_of_{n}") if n == 20 else None,
-                   "fde_best_of_20": result.get(f"fde_best_of_{n}") if n == 20 else None,
-                   f"ade_best_of_{n}": result.get(f"ade_best_of_{n}"),
-                   f"fde_best_of_{n}": result.get(f"fde_best_of_{n}"),
-                   "n_windows": result["n_windows"], "n_trajectories": result["n_trajectories"],
-                   "per_file": result["per_file"], "best_epoch": int(ckpt["epoch"]),
-                   "epochs": len(history),
+        record |= {"fusion": settings.model.fusion}
+        record |= model_metrics(model, test_set, scorer, n_samples=settings.n_samples, seed=settings.seed,
+                                batch_windows=settings.train.eval_batch_windows,
+                                max_pairs=settings.train.eval_max_pairs)
+        record |= {"best_epoch": int(ckpt["epoch"]), "epochs": len(history),
                    "scorer": str(settings.scorer_path) if settings.scorer_path else None}
         if settings.plots:
             plot_curves(history, run_dir / "training_curves.png")
             plot_trajectories(model, test_set, scorer, settings.trajectory_plots, run_dir / "trajectories")
-    record |= {"baselines": base, "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
+    record |= {"baselines": base, "col_gt": reference["col_gt"], "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
                "config": OmegaConf.to_container(cfg, resolve=True)}
     (run_dir / "metrics.json").write_text(json.dumps(json_ready(record), indent=2, default=str))
     log.info("%s on fold %s: ADE %.3f m, FDE %.3f m (constant velocity %.3f / %.3f)", settings.predictor,

@@ -333,23 +333,12 @@ def predict(model: SocialLSTM, windows: Any, scorer: Any, batch_windows: int = 2
 def evaluate(model: SocialLSTM, test_set: Any, scorer: Any = None, n_samples: int = 20, seed: int = 0,
              batch_windows: int = 256, max_pairs: int = 400_000, device: str = "cpu") -> dict[str, Any]:
     """ADE/FDE (m) of the deterministic rollout (Gaussian mean), best-of-n_samples sampled ADE/FDE
-    (a second, labelled figure), counts and a per-file breakdown."""
-    truth = np.asarray(test_set.positions[:, test_set.obs_len:], dtype=np.float64)
-    det, samples = predict(model, test_set, scorer, batch_windows, max_pairs, n_samples, seed, device)
-    files = test_set.traj_file_stem
-    out: dict[str, Any] = {"ade": metrics.ade(det, truth), "fde": metrics.fde(det, truth),
-                           "n_windows": int(len(test_set)), "n_trajectories": int(truth.shape[0])}
-    per_file = metrics.per_file_metrics(det, truth, files)
-    if samples is not None:
-        b_ade, b_fde = metrics.best_of_k(samples, truth)
-        out[f"ade_best_of_{n_samples}"] = float(b_ade.mean())
-        out[f"fde_best_of_{n_samples}"] = float(b_fde.mean())
-        best = metrics.aggregate_per_file(b_ade, b_fde, files)
-        for stem, row in per_file.items():
-            row[f"ade_best_of_{n_samples}"] = best[stem]["ade"]
-            row[f"fde_best_of_{n_samples}"] = best[stem]["fde"]
-    out["per_file"] = per_file
-    return out
+    (a second, labelled figure), alone and Col-I figures, counts and a per-file breakdown: the model's
+    part of the evaluation record (:func:`predictor.evaluation.model_metrics`, the one implementation)."""
+    from predictor.evaluation import model_metrics
+
+    return model_metrics(model, test_set, scorer, n_samples=n_samples, seed=seed, batch_windows=batch_windows,
+                         max_pairs=max_pairs, device=device)
 
 
 def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_set: Any, scorer: Any,

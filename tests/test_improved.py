@@ -208,10 +208,11 @@ def _compose(*overrides: str):
         return compose(config_name="stage2", overrides=list(overrides))
 
 
-def test_paper_recipe_is_the_default_and_is_todays_training():
+def test_improved_is_the_default_and_paper_is_todays_training():
     from pipelines.config import build
 
-    cfg = _compose()
+    assert _compose().recipe_name == "improved"  # it beats constant velocity (README, results/)
+    cfg = _compose("recipe=paper")
     assert cfg.recipe_name == "paper"
     model = build(ModelConfig, cfg.predictor, "predictor", ignore=("name",))
     assert model == ModelConfig()  # world frame, no residual, no mirror average, no standing rule
