@@ -37,7 +37,11 @@ MODEL_ORDER = [
     "Social-LSTM",
     "Attention-Social-LSTM (embed)",
     "Attention-Social-LSTM (weighted)",
+    "Social-LSTM [improved]",
+    "Attention-Social-LSTM (embed) [improved]",
+    "Attention-Social-LSTM (weighted) [improved]",
 ]
+GROUND_TRUTH = "Ground truth"  # only its Col-I: how often the recorded people come within 0.2 m
 REQUIRED_KEYS = ("fold", "model", "seed", "ade", "fde", "per_file")
 
 
@@ -45,15 +49,15 @@ class ReportError(UserError):
     """A metrics.json that cannot be used, named by its path."""
 
 
-def model_label(model: str, fusion: str | None) -> str:
-    """One display name per (model, fusion) so seeds of the same variant pool together."""
+def model_label(model: str, fusion: str | None, recipe: str | None = None) -> str:
+    """One display name per (model, fusion, recipe) so seeds of the same variant pool together; runs
+    without a recorded recipe are the paper's (they predate the recipes)."""
     if model == "constant_velocity":
         return "Constant velocity"
     if model == "linear":
         return "Linear"
-    if fusion in (None, "none"):
-        return "Social-LSTM"
-    return f"Attention-Social-LSTM ({fusion})"
+    name = "Social-LSTM" if fusion in (None, "none") else f"Attention-Social-LSTM ({fusion})"
+    return name if recipe in (None, "paper") else f"{name} [{recipe}]"
 
 
 def _read_metrics(path: Path) -> dict[str, Any]:
@@ -89,6 +93,9 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
                 "fde": record["fde"],
                 "ade_best_of_20": record.get("ade_best_of_20"),
                 "fde_best_of_20": record.get("fde_best_of_20"),
+                "ade_alone": record.get("ade_alone"),
+                "fde_alone": record.get("fde_alone"),
+                "col_pred": record.get("col_pred"),
                 "n_trajectories": record.get("n_trajectories"),
             }
         )
@@ -107,15 +114,70 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
 
     seen_embedded: set[tuple[str, str]] = set()
     for path, record in records:
-        add(record, model_label(record["model"], record.get("fusion")), path)
+        add(record, model_label(record["model"], record.get("fusion"), record.get("recipe")), path)
         for name, baseline in (record.get("baselines") or {}).items():
             key = (record["fold"], name)
             # Deterministic baselines are identical across seeds and variants: count them once per fold.
             if key in dedicated_baselines or key in seen_embedded:
                 continue
             seen_embedded.add(key)
-            add(baseline | {"fold": record["fold"], "model": name, "seed": 0}, model_label(name, None), path)
+            # a baseline predicts each pedestrian on its own: alone = with the others
+            add({"ade_alone": baseline["ade"], "fde_alone": baseline["fde"]} | baseline
+                | {"fold": record["fold"], "model": name, "seed": 0}, model_label(name, None), path)
+        if record.get("col_gt") is not None and (record["fold"], GROUND_TRUTH) not in seen_embedded:
+            seen_embedded.add((record["fold"], GROUND_TRUTH))
+            rows.append({"fold": record["fold"], "model": GROUND_TRUTH, "seed": 0, "source": str(path),
+                         "file": None, "col_pred": record["col_gt"]})
     return pd.DataFrame(rows)
+
+
+def neighbour_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per fold and model (mean over seeds): ADE, ADE with every pedestrian predicted alone, and Col-I
+    (the share of predicted trajectories that collide, TrajNet++'s 0.2 m), plus their five-fold averages."""
+    folds = runs[runs["file"].isna()] if "file" in runs else runs
+    records = []
+    for fold in [f for f in FOLD_ORDER if f in set(folds["fold"])]:
+        for model, part in folds[folds["fold"] == fold].groupby("model", sort=False):
+            records.append({"scene": FOLD_LABELS[fold], "model": model,
+                            **{key: pd.to_numeric(part.get(key), errors="coerce").mean()
+                               for key in ("ade", "ade_alone", "fde", "fde_alone", "col_pred")},
+                            "n_seeds": len(part)})
+    table = pd.DataFrame(records)
+    if table.empty:
+        return table
+    n = table["scene"].nunique()
+    averages = [{"scene": "AVG", "model": model, **part[["ade", "ade_alone", "fde", "fde_alone", "col_pred"]]
+                 .mean(skipna=False).to_dict(), "n_seeds": int(part["n_seeds"].min())}
+                for model, part in table.groupby("model", sort=False) if len(part) == n]
+    return pd.concat([table, pd.DataFrame(averages)], ignore_index=True)
+
+
+def neighbour_markdown(table: pd.DataFrame) -> str:
+    """'ADE / ADE alone / Col-I' cells: what the neighbours are worth, and how often predictions collide."""
+    if table.empty:
+        return ""
+    order = [m for m in [*MODEL_ORDER, GROUND_TRUTH] if m in set(table["model"])]
+    order += sorted(set(table["model"]) - set(order))
+    lines = ["### Neighbours: ADE with the neighbours / ADE predicted alone / Col-I (% of trajectories)", "",
+             "| scene | " + " | ".join(order) + " |", "|---" * (len(order) + 1) + "|"]
+
+    def num(value: float, fmt: str) -> str:
+        return "-" if value is None or value != value else format(value, fmt)
+
+    for scene in dict.fromkeys(table["scene"]):
+        cells = []
+        for model in order:
+            row = table[(table["scene"] == scene) & (table["model"] == model)]
+            if row.empty:
+                cells.append("-")
+                continue
+            r = row.iloc[0]
+            col = num(100 * r["col_pred"] if r["col_pred"] == r["col_pred"] else None, ".1f")
+            cells.append(col if model == GROUND_TRUTH else
+                         f"{num(r['ade'], '.3f')} / {num(r['ade_alone'], '.3f')} / {col}")
+        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    lines.append("")
+    return "\n".join(lines)
 
 
 def _mean_std(values: pd.Series) -> tuple[float, float, int]:
@@ -129,9 +191,8 @@ def _mean_std(values: pd.Series) -> tuple[float, float, int]:
 def summarise(runs: pd.DataFrame, metric_pair: tuple[str, str] = ("ade", "fde")) -> dict[str, pd.DataFrame]:
     """Mean and std over seeds for the five folds and for the paper's six rows, plus their averages."""
     ade_key, fde_key = metric_pair
-    models = [m for m in MODEL_ORDER if m in set(runs["model"])] + sorted(
-        set(runs["model"]) - set(MODEL_ORDER)
-    )
+    present = set(runs["model"]) - {GROUND_TRUTH}
+    models = [m for m in MODEL_ORDER if m in present] + sorted(present - set(MODEL_ORDER))
     tables: dict[str, pd.DataFrame] = {}
 
     def build(row_specs: list[tuple[str, str, str | None]]) -> pd.DataFrame:
@@ -263,6 +324,11 @@ def _stage2_sections(sweep_dir: Path, out_dir: Path, written: dict[str, Path]) -
     runs.to_csv(out_dir / "runs.csv", index=False)
     written["runs"] = out_dir / "runs.csv"
     sections = ["ADE / FDE in meters; deterministic rollout (Gaussian mean); mean ± std over seeds.", ""]
+    neighbours = neighbour_table(runs)
+    if not neighbours.empty and neighbours["col_pred"].notna().any():
+        neighbours.to_csv(out_dir / "results_neighbours.csv", index=False)
+        written["neighbours"] = out_dir / "results_neighbours.csv"
+        sections.append(neighbour_markdown(neighbours))
     for metric_pair, suffix, note in (
         (("ade", "fde"), "", "deterministic"),
         (("ade_best_of_20", "fde_best_of_20"), "_best_of_20",

@@ -77,3 +77,30 @@ def test_bad_inputs_are_named(tmp_path: Path) -> None:
     bad.write_text(json.dumps({"fold": "eth"}))
     with pytest.raises(ReportError, match="missing keys"):
         collect_runs(tmp_path)
+
+
+def test_recipes_are_separate_columns_and_the_neighbour_table_reads_alone_and_col_i(tmp_path: Path) -> None:
+    from pipelines.report import neighbour_table
+
+    for k, fold in enumerate(FOLDS):
+        write_run(tmp_path / "paper", fold, "social_lstm", "embed", 0, 0.6)
+        for seed in (0, 1):
+            run = tmp_path / "improved" / f"{fold}_{seed}"
+            run.mkdir(parents=True)
+            record = {"fold": fold, "model": "social_lstm", "fusion": "embed", "recipe": "improved", "seed": seed,
+                      "ade": 0.4 + 0.1 * seed, "fde": 0.8, "ade_alone": 0.5, "fde_alone": 1.0, "col_pred": 0.02,
+                      "per_file": {}, "col_gt": 0.01,
+                      "baselines": {"constant_velocity": {"ade": 0.5, "fde": 1.0, "per_file": {}, "col_pred": 0.04}}}
+            (run / "metrics.json").write_text(json.dumps(record))
+    runs = collect_runs(tmp_path)
+    assert {"Attention-Social-LSTM (embed)", "Attention-Social-LSTM (embed) [improved]"} <= set(runs.model)
+    table = neighbour_table(runs)
+    improved = table[(table.scene == "AVG") & (table.model == "Attention-Social-LSTM (embed) [improved]")].iloc[0]
+    assert improved.ade == pytest.approx(0.45) and improved.ade_alone == pytest.approx(0.5)
+    assert improved.col_pred == pytest.approx(0.02) and improved.n_seeds == 2
+    cv = table[(table.scene == "HOTEL") & (table.model == "Constant velocity")].iloc[0]
+    assert cv.ade_alone == cv.ade == 0.5 and cv.col_pred == pytest.approx(0.04)
+    truth = table[(table.scene == "AVG") & (table.model == "Ground truth")].iloc[0]
+    assert truth.col_pred == pytest.approx(0.01)
+    text = make_report(tmp_path)["markdown"].read_text()
+    assert "ADE predicted alone" in text and "0.450 / 0.500 / 2.0" in text
