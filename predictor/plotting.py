@@ -1,4 +1,6 @@
-"""A picture of one predicted scene (matplotlib, headless): kept apart so the API imports no plotting."""
+"""Stage 2 pictures (matplotlib, headless): one predicted scene, training curves, test windows.
+
+Kept apart so the API and the entry points import no plotting until a picture is asked for."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -69,3 +71,73 @@ def plot_scene(result: Any, path: Path, frame: int | None = None) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_curves(history: list[dict[str, Any]], path: Path) -> None:
+    """The paper's four figures: train loss, validation loss, validation ADE and FDE per epoch."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not history:
+        return
+    epochs = [h["epoch"] for h in history]
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    for ax, key, title in zip(axes.flat, ("train_loss", "val_loss", "val_ade", "val_fde"),
+                              ("training loss (NLL)", "validation loss (NLL)", "validation ADE (m)",
+                               "validation FDE (m)")):
+        ax.plot(epochs, [h[key] for h in history], "o-")
+        ax.set_title(title)
+        ax.set_xlabel("epoch")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_trajectories(model: Any, test_set: Any, scorer: Any, count: int, out_dir: Path) -> list[Path]:
+    """Observed, true and predicted tracks of the busiest test windows, with the last observed frame's
+    attention of each pedestrian to its neighbours drawn as line width."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import torch
+
+    from predictor.rollout import make_batch, rollout
+
+    sizes = np.diff(test_set.window_start)
+    chosen = np.argsort(-sizes, kind="stable")[: max(0, count)]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for w in chosen:
+        batch = make_batch(test_set, np.array([w]))
+        obs_len = test_set.obs_len
+        result = rollout(model, batch.positions[:, :obs_len], batch.pairs, scorer, obs_len, test_set.pred_len,
+                         test_set.dt)
+        pos = batch.positions.numpy()
+        pred = result.predictions.numpy()
+        fig, ax = plt.subplots(figsize=(6, 6))
+        if result.attention is not None:
+            weights = result.attention[obs_len - 1].numpy()  # weights at the last observed frame
+            i, j = batch.pairs.i.numpy(), batch.pairs.j.numpy()
+            last = pos[:, obs_len - 1]
+            for a, b, wt in zip(i, j, weights):
+                if wt > 0.05:
+                    ax.plot(*zip(last[a], last[b]), color="tab:orange", alpha=0.5, linewidth=4 * float(wt))
+        for k in range(pos.shape[0]):
+            ax.plot(pos[k, :obs_len, 0], pos[k, :obs_len, 1], "k.-", linewidth=1)
+            ax.plot(pos[k, obs_len - 1:, 0], pos[k, obs_len - 1:, 1], "g.-", linewidth=1, alpha=0.7)
+            ax.plot(np.r_[pos[k, obs_len - 1, 0], pred[k, :, 0]], np.r_[pos[k, obs_len - 1, 1], pred[k, :, 1]],
+                    "r.--", linewidth=1)
+        ax.set_title(f"{test_set.file_stem[w]} frame {int(test_set.frame_ids[w])}: observed (black), "
+                     f"truth (green), prediction (red)", fontsize=8)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        path = out_dir / f"window_{int(w)}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    del torch
+    return paths
