@@ -26,7 +26,9 @@ import torch
 
 from attention_rl.scorer import load_scorer, random_scorer
 from predictor.model import FUSIONS, ModelConfig, PairIndex, SocialLSTM, sequence_nll
-from predictor.rollout import make_batch, rollout, window_attention
+from predictor.attention_cache import window_attention
+from predictor.batching import make_batch
+from predictor.rollout import rollout
 from predictor.train import TrainConfig
 
 REFERENCE_MS = 0.52

@@ -36,7 +36,8 @@ import torch
 from attention_rl.scorer import FrozenScorer, load_scorer
 from predictor.model import Gaussian2D, PairIndex, SocialLSTM
 from predictor.own_data import FilesConfig, Scenes, observed_scenes, prepare_table, read_file
-from predictor.rollout import RolloutResult, rollout, scorer_fingerprint
+from predictor.attention_cache import scorer_fingerprint
+from predictor.rollout import RolloutResult, rollout
 from predictor.train import load_checkpoint
 
 logger = logging.getLogger(__name__)

@@ -93,7 +93,7 @@ def sample_noise(cov: Tensor, generator: torch.Generator | None) -> Tensor:
 def _nearest_neighbour_vectors(points: Tensor, pairs: PairIndex) -> tuple[Tensor, Tensor]:
     """Vector (N, 2) from each row to its nearest other pedestrian of the window at ``points`` (N, 2), and
     whether there is one (N,) (a lone or exactly co-located pedestrian has none)."""
-    from predictor.rollout import present_mask, to_padded
+    from predictor.scene import present_mask, to_padded
 
     pad = to_padded(points, pairs)  # (W, P, 2)
     pres = present_mask(pairs)
@@ -193,7 +193,7 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
     Differentiable (the caller picks grad mode and train/eval mode); frames ``positions[:, obs_len:]``
     are never read. Scorer inputs come from observed and fed-back positions only, without gradient.
     ``reflect_average`` overrides the model's setting (training may run one copy on reflected scenes)."""
-    from predictor.rollout import SceneFrames, scene_frames, scorer_features, scorer_weights
+    from predictor.scene import SceneFrames, scene_frames, scorer_features, scorer_weights
 
     cfg = model.config
     if positions.ndim != 3 or positions.shape[1] < obs_len or positions.shape[0] != pairs.n_peds:
@@ -240,7 +240,7 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
     E = pairs.n_pairs
     scorer_heading = None
     if use_att:
-        from predictor.rollout import to_padded
+        from predictor.scene import to_padded
 
         with torch.no_grad():
             fr = scene_frames(x.float(), pairs_k, dt, scorer.spec.speed_eps,

@@ -127,7 +127,7 @@ class PairIndex:
 
     Pedestrian rows are window-contiguous: window w owns rows ``[offsets[w], offsets[w+1])``.
     Pairs are ordered by window, then target i, then neighbour j (the canonical order that the
-    attention cache in :mod:`predictor.rollout` also uses). ``slot`` places each row in a
+    attention cache in :mod:`predictor.attention_cache` also uses). ``slot`` places each row in a
     (W, P_max) padded layout (for the scorer, which works frame by frame on padded scenes).
     """
 

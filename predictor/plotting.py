@@ -104,7 +104,9 @@ def plot_trajectories(model: Any, test_set: Any, scorer: Any, count: int, out_di
     import matplotlib.pyplot as plt
     import torch
 
-    from predictor.rollout import make_batch, rollout
+    from predictor.batching import make_batch
+
+    from predictor.rollout import rollout
 
     sizes = np.diff(test_set.window_start)
     chosen = np.argsort(-sizes, kind="stable")[: max(0, count)]

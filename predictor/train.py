@@ -5,7 +5,7 @@
   part is teacher-forced at test time too, so its steps are honest supervision); 8 would restrict
   the loss to the 12 predicted frames.
 * Attention weights at training time come from the frozen scorer on ground-truth frames and
-  are computed once per (scorer weights, windows) and cached (``predictor.rollout.window_attention``).
+  are computed once per (scorer weights, windows) and cached (``predictor.attention_cache.window_attention``).
 * Checkpoints (``last.pt`` every epoch, ``best.pt`` by validation ADE) are plain dicts of tensors
   and builtins, readable with ``torch.load(weights_only=True)``, written atomically. ``metrics.csv``
   is rewritten from the checkpoint's history on resume, so a crash never duplicates rows.
@@ -37,8 +37,9 @@ from attention_rl.scorer import atomic_torch_save, checked_torch_load
 from predictor import metrics
 from predictor.equivariant import rollout_loss
 from predictor.model import ModelConfig, SocialLSTM, sequence_nll
-from predictor.rollout import (WindowAttention, make_batch, rollout, sample_rollouts, scorer_fingerprint,
-                               size_sorted_batches, window_attention)
+from predictor.attention_cache import WindowAttention, scorer_fingerprint, window_attention
+from predictor.batching import make_batch, size_sorted_batches
+from predictor.rollout import rollout, sample_rollouts
 
 log = logging.getLogger(__name__)
 

@@ -16,7 +16,8 @@ from predictor import baselines
 from predictor.data import DataConfig, load_split, resolve_data_root
 from predictor.equivariant import local_rollout, rollout_loss
 from predictor.model import ModelConfig, SocialLSTM
-from predictor.rollout import make_batch, rollout
+from predictor.batching import make_batch
+from predictor.rollout import rollout
 from predictor.train import TrainConfig, load_checkpoint, predict, train
 
 torch.set_num_threads(1)  # tiny tensors: a second thread only adds contention on a shared machine

@@ -15,7 +15,8 @@ import torch
 from _stage2_synth import synthetic_windows
 from attention_rl.scorer import random_scorer
 from predictor.model import FUSIONS, ModelConfig, SocialLSTM
-from predictor.rollout import make_batch, rollout, sample_rollouts
+from predictor.batching import make_batch
+from predictor.rollout import rollout, sample_rollouts
 from predictor.train import predict
 
 torch.set_num_threads(1)  # tiny tensors: a second thread only adds contention on a shared machine

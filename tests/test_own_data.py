@@ -275,7 +275,7 @@ def test_load_dir_reports_every_file(tmp_path):
 def test_shipped_scorer_is_found_by_fingerprint(tmp_path, monkeypatch):
     """A shipped model trained with an older scorer still finds it after the default scorer changes."""
     from predictor import api
-    from predictor.rollout import scorer_fingerprint
+    from predictor.attention_cache import scorer_fingerprint
     assets = tmp_path / "assets"
     assets.mkdir()
     export_scorer(random_scorer(11).scorer, assets / "scorer.pt", {})

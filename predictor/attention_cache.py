@@ -1,0 +1,111 @@
+"""Training-time scorer weights on ground-truth frames, computed once and cached on disk.
+
+Training uses weights computed once on ground-truth frames 0..T-2 (:func:`window_attention`); the
+rollout computes the same quantities step by step from its own predictions (:mod:`predictor.rollout`),
+so with perfect predictions it would see exactly the training-time weights.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from predictor.batching import make_batch, ranges, size_sorted_batches
+from predictor.scene import scene_frames, scorer_weights
+
+logger = logging.getLogger(__name__)
+
+ATTENTION_CACHE_VERSION = 1
+SCORER_PAIRS_PER_CALL = 2_000_000  # (frame, target, neighbour) rows per precompute chunk (memory bound)
+
+
+@dataclass
+class WindowAttention:
+    """Ground-truth scorer weights of every window of a set: values (E_total, F) for frames 0..F-1,
+    pairs of window w at rows [pair_start[w], pair_start[w+1]) in PairIndex's canonical order."""
+
+    values: Tensor  # (E_total, F) float32
+    pair_start: np.ndarray  # (W+1,) int64
+    key: str = ""
+
+    def gather(self, window_ids: np.ndarray) -> Tensor:
+        """(F, E_batch) weights of a batch of windows (in PairIndex.from_sizes order)."""
+        window_ids = np.asarray(window_ids, dtype=np.int64)
+        rows = ranges(self.pair_start[window_ids], self.pair_start[window_ids + 1] - self.pair_start[window_ids])
+        return self.values[torch.from_numpy(rows)].t().contiguous()
+
+
+def scorer_fingerprint(scorer: Any) -> str:
+    """Hash of the scorer's feature spec and weights: what its outputs depend on."""
+    h = hashlib.sha256()
+    h.update(json.dumps(scorer.spec.to_dict(), sort_keys=True).encode())
+    module = getattr(scorer, "scorer", None)
+    if module is None:
+        raise TypeError(f"cannot fingerprint scorer of type {type(scorer).__name__} (no .scorer module)")
+    for name, t in sorted(module.state_dict().items()):
+        h.update(name.encode())
+        h.update(t.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()
+
+
+def windows_fingerprint(windows: Any) -> str:
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(windows.positions, dtype=np.float32).tobytes())
+    h.update(np.ascontiguousarray(windows.window_start, dtype=np.int64).tobytes())
+    return h.hexdigest()
+
+
+def window_attention(scorer: Any, windows: Any, dt: float | None = None, n_frames: int | None = None,
+                     cache_dir: str | os.PathLike | None = None) -> WindowAttention:
+    """Scorer weights on ground truth for frames 0..n_frames-1 (default T-1: every frame that is an
+    input under teacher forcing) of every window; read from / written to ``cache_dir`` if given,
+    keyed by the scorer's weights, the windows' contents, dt and n_frames."""
+    dt = float(dt if dt is not None else windows.dt)
+    T = windows.positions.shape[1]
+    F = int(n_frames if n_frames is not None else T - 1)
+    start = np.asarray(windows.window_start, dtype=np.int64)
+    sizes = np.diff(start)
+    pair_start = np.concatenate([[0], np.cumsum(sizes * (sizes - 1))]).astype(np.int64)
+    key = hashlib.sha256(json.dumps([ATTENTION_CACHE_VERSION, scorer_fingerprint(scorer),
+                                     windows_fingerprint(windows), dt, F]).encode()).hexdigest()[:32]
+    path = Path(cache_dir) / f"attention_{key}.pt" if cache_dir else None
+    if path is not None and path.exists():
+        try:
+            blob = torch.load(path, weights_only=True)
+            if blob["key"] == key and tuple(blob["values"].shape) == (int(pair_start[-1]), F):
+                return WindowAttention(blob["values"], pair_start, key)
+            logger.warning("attention cache %s does not match; recomputing", path)
+        except Exception as exc:  # noqa: BLE001 - an unreadable entry is recomputed, never trusted
+            logger.warning("attention cache %s unreadable (%s); recomputing", path, exc)
+    values = torch.zeros(int(pair_start[-1]), F)
+    per_window = max(1, SCORER_PAIRS_PER_CALL // F)
+    for ids in size_sorted_batches(windows, batch_windows=len(sizes) or 1, max_pairs=per_window):
+        batch = make_batch(windows, ids)
+        frames = scene_frames(batch.positions[:, :F], batch.pairs, dt, scorer.spec.speed_eps)
+        w = scorer_weights(scorer, frames, batch.pairs)  # (F, E_batch)
+        dest = ranges(pair_start[ids], pair_start[ids + 1] - pair_start[ids])
+        values[torch.from_numpy(dest)] = w.t().float()
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+        try:
+            torch.save({"key": key, "values": values}, tmp)
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+    return WindowAttention(values, pair_start, key)
+
+

@@ -1,0 +1,75 @@
+"""The scorer's view of a batch of scenes: padded layout, causal velocities and headings, weights.
+
+The scorer is called on padded scenes: the windows of a batch become the scorer's frame axis
+(W windows x P_max slots, absent slots masked), so one call covers a whole batch. Velocities are
+finite differences and headings forward-filled (``attention_rl.features``), both causal: the
+weights of frame t depend on frames <= t only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from attention_rl.features import Features, finite_difference_velocities, frame_features, last_headings
+from predictor.model import PairIndex
+
+
+def to_padded(x: Tensor, pairs: PairIndex, fill: float = 0.0) -> Tensor:
+    """Rows (N, ...) -> (W, P_max, ...) with absent slots = fill."""
+    out = x.new_full((pairs.n_windows * pairs.max_size, *x.shape[1:]), fill)
+    out[pairs.slot] = x
+    return out.view(pairs.n_windows, pairs.max_size, *x.shape[1:])
+
+
+def present_mask(pairs: PairIndex) -> Tensor:
+    m = torch.zeros(pairs.n_windows * pairs.max_size, dtype=torch.bool, device=pairs.i.device)
+    m[pairs.slot] = True
+    return m.view(pairs.n_windows, pairs.max_size)
+
+
+@dataclass
+class SceneFrames:
+    """What the scorer sees for some frames of a padded batch (for inspection and leakage tests)."""
+
+    positions: Tensor  # (W, T, P_max, 2)
+    velocities: Tensor  # (W, T, P_max, 2)
+    headings: Tensor  # (W, T, P_max)
+    present: Tensor  # (W, T, P_max)
+
+
+def scene_frames(positions: Tensor, pairs: PairIndex, dt: float, speed_eps: float,
+                 initial_headings: Tensor | None = None) -> SceneFrames:
+    """Padded kinematics of frames (N, T, 2): velocities (x^t - x^(t-1)) / dt (0 at the first
+    frame given), headings forward-filled from ``initial_headings`` (W, P_max) (default 0)."""
+    pos = to_padded(positions, pairs).transpose(1, 2).contiguous()  # (W, T, P, 2)
+    T = pos.shape[1]
+    pres = present_mask(pairs)[:, None, :].expand(-1, T, -1).contiguous()
+    vel = finite_difference_velocities(pos, pres, dt)
+    head = last_headings(vel, pres, speed_eps, initial=initial_headings)
+    return SceneFrames(pos, vel, head, pres)
+
+
+def scorer_weights(scorer: Any, frames: SceneFrames, pairs: PairIndex, frame_ids: slice | None = None) -> Tensor:
+    """Scorer weights of the pairs, (T', E), for frames ``frame_ids`` of ``frames`` (default all)."""
+    sl = frame_ids if frame_ids is not None else slice(None)
+    pos, vel, head, pres = (x[:, sl] for x in (frames.positions, frames.velocities, frames.headings,
+                                               frames.present))
+    W, T, P = pres.shape
+    w = scorer.attention(pos.reshape(W * T, P, 2), vel.reshape(W * T, P, 2), pres.reshape(W * T, P),
+                         headings=head.reshape(W * T, P))
+    w = w.to(pos.device).view(W, T, P * P).transpose(0, 1).reshape(T, W * P * P)
+    return w[:, pairs.pair_slot]
+
+
+def scorer_features(scorer: Any, frames: SceneFrames) -> Features:
+    """The scorer's input features for ``frames`` (same call as inside FrozenScorer.attention)."""
+    W, T, P = frames.present.shape
+    return frame_features(frames.positions.reshape(W * T, P, 2), frames.velocities.reshape(W * T, P, 2),
+                          None, frames.present.reshape(W * T, P), headings=frames.headings.reshape(W * T, P),
+                          spec=scorer.spec)
+
+
