@@ -319,16 +319,40 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
         # m's covariance. Step errors of a walker are strongly correlated (a turn, a slower pace); feeding an
         # independent draw back each step through the CV base made the spread grow wrongly (HOTEL validation,
         # best-of-20 ADE/FDE: 0.42/0.67 fed back, 0.33/0.60 independent, 0.27/0.48 correlated).
-        cov = torch.stack(covs, dim=1)
         z = torch.randn((N, 1, 2, 1), generator=generator, dtype=dtype, device=dev)
-        chol = torch.linalg.cholesky(cov + 1e-12 * torch.eye(2, dtype=dtype, device=dev))
-        predictions = predictions + torch.cumsum((chol @ z)[..., 0], dim=1)
+        predictions = predictions + correlated_offsets(torch.stack(covs, dim=1), z)
     return LocalRollout(
         predictions=predictions, inputs=torch.stack(inputs, dim=1),
         mean_displacements=torch.stack(means, dim=1), covariances=torch.stack(covs, dim=1),
         attention=torch.stack(att_steps)[:, :E] if use_att else None,
         velocities=torch.cat(vel_steps, dim=1) if use_att else None,
         headings=torch.cat(head_steps, dim=1) if use_att else None, features=feats)
+
+
+def correlated_offsets(cov: Tensor, z: Tensor) -> Tensor:
+    """Offsets (..., N, pred_len, 2) = sum_{m<=k} L_m z of one standard normal draw z (..., N, 1, 2, 1) per
+    trajectory, L_m the Cholesky factor of step m's covariance (N, pred_len, 2, 2)."""
+    eye = torch.eye(2, dtype=cov.dtype, device=cov.device)
+    chol = torch.linalg.cholesky(cov + 1e-12 * eye)
+    return torch.cumsum((chol @ z)[..., 0], dim=-2)
+
+
+@torch.no_grad()
+def trajectory_samples(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any, n_samples: int,
+                       generator: torch.Generator | None, obs_len: int = 8, pred_len: int = 12,
+                       dt: float = 0.4) -> Tensor:
+    """(K, N, pred_len, 2) draws of ``sampling=trajectory``: one deterministic rollout and K correlated
+    draws around it (the same distribution as K sampled rollouts, at the cost of one)."""
+    was = model.training
+    model.eval()
+    try:
+        r = local_rollout(model, positions, pairs, scorer, obs_len, pred_len, dt)
+    finally:
+        model.train(was)
+    N = r.predictions.shape[0]
+    z = torch.randn((n_samples, N, 1, 2, 1), generator=generator, dtype=r.covariances.dtype,
+                    device=r.covariances.device)
+    return r.predictions[None] + correlated_offsets(r.covariances, z)
 
 
 def rollout_loss(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any, obs_len: int, pred_len: int,

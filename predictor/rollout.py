@@ -349,6 +349,11 @@ def sample_rollouts(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scor
                     generator: torch.Generator, obs_len: int = 8, pred_len: int = 12,
                     dt: float = 0.4) -> Tensor:
     """n_samples stochastic rollouts at once (windows tiled): (K, N, pred_len, 2)."""
+    if model.config.stepwise_frames and model.config.sampling == "trajectory":
+        from predictor.equivariant import trajectory_samples  # one rollout, K correlated draws around it
+
+        return trajectory_samples(model, positions[:, :obs_len], pairs, scorer, n_samples, generator, obs_len,
+                                  pred_len, dt)
     pos_k, pairs_k = tile_windows(positions[:, :obs_len], pairs, n_samples)
     res = rollout(model, pos_k, pairs_k, scorer, obs_len, pred_len, dt, sample=True, generator=generator)
     return res.predictions.view(n_samples, positions.shape[0], pred_len, 2)

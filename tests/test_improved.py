@@ -259,3 +259,22 @@ def test_improved_training_resumes_identically_after_a_crash(tmp_path):
     for a, b in zip(full, resumed):
         for k in ("train_loss", "val_ade", "val_fde"):
             assert a[k] == pytest.approx(b[k], rel=1e-6, abs=1e-7), (a["epoch"], k)
+
+
+def test_trajectory_samples_are_one_rollout_plus_correlated_draws():
+    from predictor.rollout import sample_rollouts
+
+    ws = synthetic_windows([3, 5], seed=2)
+    b = make_batch(ws, np.arange(len(ws)))
+    model = improved_model("embed")
+    scorer = random_scorer(1)
+    det = rollout(model, b.positions, b.pairs, scorer, 8, 12, 0.4)
+    s = sample_rollouts(model, b.positions, b.pairs, scorer, 6, torch.Generator().manual_seed(0), 8, 12, 0.4)
+    assert s.shape == (6, ws.n_trajectories, 12, 2) and torch.isfinite(s).all()
+    assert not torch.allclose(s[0], s[1])
+    # the draws spread around the deterministic rollout by its own (world) sigma: first step within 6 sigma
+    first = (s[:, :, 0] - det.predictions[None, :, 0]).abs() / det.gaussians.sigma[None, :, 0]
+    assert first.max() < 6
+    one = rollout(model, b.positions, b.pairs, scorer, 8, 12, 0.4, sample=True,
+                  generator=torch.Generator().manual_seed(0)).predictions
+    assert torch.isfinite(one).all() and not torch.allclose(one, det.predictions)
