@@ -99,7 +99,8 @@ def checked_torch_load(path: str | os.PathLike, error: type[Exception] = ValueEr
     try:
         with zipfile.ZipFile(path) as archive:
             bad_member = archive.testzip()
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, NotImplementedError) as exc:
+        # NotImplementedError: a flipped byte in the zip directory's flags or compression method
         raise error(f"{path}: not a complete {what} (truncated, or not written by torch.save): {exc}") from exc
     if bad_member is not None:
         raise error(f"{path}: corrupt {what}: checksum mismatch in archive member {bad_member!r}")

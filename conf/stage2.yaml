@@ -4,7 +4,8 @@ defaults:
   - _self_
   - data: eth_ucy
   - predictor: social_lstm
-  - recipe: paper      # paper (the reproduction) | improved (own frames, residual on CV, trained as used)
+  - recipe: improved   # improved (own frames, residual on CV, trained as used; the default since it beat CV
+  #                      on the five folds, results/stage2_improved/) | paper (the reproduction)
   - preset: paper
   - preset/stage2@_global_: ${preset}
   - override hydra/launcher: parallel

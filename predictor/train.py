@@ -482,9 +482,9 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
         if improved:
             best_ade = record["val_ade"]
         ckpt = checkpoint(epoch + 1)
+        if improved:  # best.pt first: a kill between the two writes never leaves a last.pt whose
+            atomic_torch_save(ckpt, best_path)  # best_val_ade names a best.pt that was not written
         atomic_torch_save(ckpt, last_path)
-        if improved:
-            atomic_torch_save(ckpt, best_path)
         _append_metrics(csv_path, record)
         _emit(logger, record)
         if train_cfg.patience and _epochs_since_best(history) >= train_cfg.patience:

@@ -208,10 +208,11 @@ def _compose(*overrides: str):
         return compose(config_name="stage2", overrides=list(overrides))
 
 
-def test_paper_recipe_is_the_default_and_is_todays_training():
+def test_improved_is_the_default_and_paper_recipe_is_todays_training():
     from pipelines.config import build
 
-    cfg = _compose()
+    assert _compose().recipe_name == "improved"
+    cfg = _compose("recipe=paper")
     assert cfg.recipe_name == "paper"
     model = build(ModelConfig, cfg.predictor, "predictor", ignore=("name",))
     assert model == ModelConfig()  # world frame, no residual, no mirror average, no standing rule
@@ -220,7 +221,7 @@ def test_paper_recipe_is_the_default_and_is_todays_training():
         "rmsprop", 0.003, 30, "teacher_forced_nll", 1, "constant", 16)
     quick = _compose("preset=quick", "recipe=improved")
     assert quick.recipe_name == "improved" and quick.train.epochs == 2  # the preset still shortens the run
-    improved = _compose("recipe=improved")
+    improved = _compose()
     assert improved.predictor.frame == "local" and improved.train.loss == "rollout"
     assert build(ModelConfig, improved.predictor, "predictor", ignore=("name",)).stepwise_frames
 
