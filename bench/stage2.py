@@ -9,7 +9,8 @@
 * seconds per epoch = measured cost x the split's pedestrian-frames (an extrapolation from
   ``--batches`` random batches, labelled as such).
 * rollout = one deterministic 12-step rollout (observe 8) of a synthetic 50-pedestrian scene,
-  scorer called at every step.
+  scorer called at every step, for the network of each recipe (``improved`` runs the scene and its
+  mirror image).
 * ``--evaluate CHECKPOINT``: the wall time of the whole evaluation of that checkpoint on
   ``--evaluate-fold``'s test split (default UNIV, the largest) with best-of-20, as
   ``pipelines.evaluate`` runs it (deterministic, alone and 20 sampled rollouts).
@@ -74,8 +75,19 @@ def synthetic_scene(n: int, obs_len: int, seed: int) -> torch.Tensor:
     return start[:, None, :] + t * vel[:, None, :]
 
 
-def rollout_time(scorer, fusion: str, n_peds: int, repeats: int = 3) -> float:
-    model = SocialLSTM(ModelConfig(fusion=fusion)).eval()
+def recipe_model_config(recipe: str, fusion: str) -> ModelConfig:
+    """The network of ``conf/recipe/<recipe>.yaml`` (its ``predictor`` block) with the given fusion."""
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    block = OmegaConf.to_container(OmegaConf.load(Path(__file__).resolve().parent.parent / "conf" / "recipe"
+                                                  / f"{recipe}.yaml")).get("predictor", {})
+    return ModelConfig(**{**block, "fusion": fusion})
+
+
+def rollout_time(scorer, fusion: str, n_peds: int, repeats: int = 3, recipe: str = "paper") -> float:
+    model = SocialLSTM(recipe_model_config(recipe, fusion)).eval()
     pos = synthetic_scene(n_peds, 8, 0)
     pairs = PairIndex.from_sizes([n_peds])
     rollout(model, pos, pairs, scorer)  # warm-up
@@ -115,9 +127,10 @@ def main(argv: list[str] | None = None) -> None:
               f"target <= {TARGET_MS}: {verdict}); epoch ~{epoch_s:.1f} s (extrapolated from {args.batches} "
               f"batches of {args.batch_windows} windows); scorer precompute {pre:.2f} s for "
               f"{(args.batches + 1) * args.batch_windows} windows (one-off, cached)")
-    for fusion in args.fusions.split(","):
-        s = rollout_time(scorer, fusion, 50)
-        print(f"[{fusion:8s}] 12-step rollout, 50-pedestrian scene: {1000 * s:.1f} ms")
+    for recipe in ("paper", "improved"):
+        for fusion in args.fusions.split(","):
+            s = rollout_time(scorer, fusion, 50, recipe=recipe)
+            print(f"[{fusion:8s}] recipe {recipe}: 12-step rollout, 50-pedestrian scene: {1000 * s:.1f} ms")
     if args.evaluate:
         evaluation_time(args.evaluate, args.evaluate_fold)
 
