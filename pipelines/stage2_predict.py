@@ -149,9 +149,39 @@ def json_ready(value: Any) -> Any:
     return value
 
 
+def finished_record(run_dir: Path, cfg: DictConfig) -> dict[str, Any] | None:
+    """The metrics.json of a run that already finished with this very config, else None: a re-run sweep
+    (``resume=true``) skips it instead of training it again. A different config is refused, not mixed."""
+    path = run_dir / "metrics.json"
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None  # written atomically, so only a foreign file; the run is redone and overwrites it
+    now = json.loads(json.dumps(json_ready(OmegaConf.to_container(cfg, resolve=True)), default=str))
+    then = dict(record.get("config") or {})
+    if {k: v for k, v in then.items() if k != "resume"} != {k: v for k, v in now.items() if k != "resume"}:
+        raise ConfigError(f"resume=true: {path} holds a finished run of another config; use another "
+                          f"hydra.run.dir (or delete it to redo the run)")
+    return record
+
+
+def write_json(path: Path, record: dict[str, Any]) -> None:
+    """Write atomically (temporary file, then rename): a killed run never leaves half a metrics.json."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(json_ready(record), indent=2, default=str))
+    tmp.replace(path)
+
+
 def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """The whole stage for one (fold, predictor, seed); returns what metrics.json holds."""
     settings = settings_from_config(cfg)
+    if settings.resume:
+        done = finished_record(run_dir, cfg)
+        if done is not None:
+            log.info("resume=true: %s already finished (ADE %.3f m); nothing to do", run_dir, done["ade"])
+            return done
     seed_everything(settings.seed)
     started = time.perf_counter()
     sets = prepare_data(settings)
@@ -196,7 +226,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             plot_trajectories(model, test_set, scorer, settings.trajectory_plots, run_dir / "trajectories")
     record |= {"baselines": base, "col_gt": reference["col_gt"], "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
                "config": OmegaConf.to_container(cfg, resolve=True)}
-    (run_dir / "metrics.json").write_text(json.dumps(json_ready(record), indent=2, default=str))
+    write_json(run_dir / "metrics.json", record)
     log.info("%s on fold %s: ADE %.3f m, FDE %.3f m (constant velocity %.3f / %.3f)", settings.predictor,
              settings.data.fold, record["ade"], record["fde"], base["constant_velocity"]["ade"],
              base["constant_velocity"]["fde"])

@@ -42,3 +42,35 @@ def test_config_errors_are_refused_before_work(tmp_path: Path) -> None:
     assert result.returncode != 0
     assert "data.fold" in (result.stderr + result.stdout)
     assert not (tmp_path / "run" / "metrics.json").exists()
+
+
+def test_a_rerun_sweep_skips_finished_runs_and_refuses_another_config(tmp_path: Path) -> None:
+    """resume=true on a finished run returns its metrics.json without any work; another config is refused."""
+    sweep_dir = tmp_path / "sweep"
+    args = ["-m", "pipelines.stage2_predict", "-m", "hydra/launcher=local", "predictor=constant_velocity",
+            "data=synthetic", "data.fold=eth,hotel", f"data.root={tmp_path / 'synthetic'}",
+            f"data.cache_dir={tmp_path / 'cache'}", f"hydra.sweep.dir={sweep_dir}", "resume=true"]
+    first = run(args, cwd=tmp_path)
+    assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
+    paths = sorted(sweep_dir.rglob("metrics.json"))
+    stamps = [p.stat().st_mtime_ns for p in paths]
+    again = run(args, cwd=tmp_path)
+    assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
+    assert [p.stat().st_mtime_ns for p in paths] == stamps  # nothing rewritten
+    logs = "".join(p.read_text() for p in sweep_dir.rglob("stage2_predict.log"))
+    assert logs.count("already finished") == 2
+
+
+def test_finished_record_refuses_a_different_config(tmp_path: Path) -> None:
+    from omegaconf import OmegaConf
+
+    from pipelines.config import ConfigError
+    from pipelines.stage2_predict import finished_record, write_json
+
+    cfg = OmegaConf.create({"seed": 0, "resume": True, "data": {"fold": "eth"}})
+    assert finished_record(tmp_path, cfg) is None
+    write_json(tmp_path / "metrics.json", {"ade": 0.5, "config": {"seed": 0, "resume": False, "data": {"fold": "eth"}}})
+    assert finished_record(tmp_path, cfg)["ade"] == 0.5  # resume itself does not count
+    with pytest.raises(ConfigError, match="another config"):
+        finished_record(tmp_path, OmegaConf.create({"seed": 1, "resume": True, "data": {"fold": "eth"}}))
+    assert not list(tmp_path.glob(".*.tmp"))
