@@ -113,6 +113,8 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
             )
 
     seen_embedded: set[tuple[str, str]] = set()
+    # newer records (with Col-I, col_gt) first: their baseline blocks are the complete ones
+    records.sort(key=lambda item: item[1].get("col_gt") is None)
     for path, record in records:
         add(record, model_label(record["model"], record.get("fusion"), record.get("recipe")), path)
         for name, baseline in (record.get("baselines") or {}).items():
