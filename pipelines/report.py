@@ -160,26 +160,16 @@ def neighbour_markdown(table: pd.DataFrame) -> str:
         return ""
     order = [m for m in [*MODEL_ORDER, GROUND_TRUTH] if m in set(table["model"])]
     order += sorted(set(table["model"]) - set(order))
-    lines = ["### Neighbours: ADE with the neighbours / ADE predicted alone / Col-I (% of trajectories)", "",
-             "| scene | " + " | ".join(order) + " |", "|---" * (len(order) + 1) + "|"]
 
-    def num(value: float, fmt: str) -> str:
-        return "-" if value is None or value != value else format(value, fmt)
+    def num(value: float, fmt: str, scale: float = 1.0) -> str:
+        return "-" if value is None or value != value else format(scale * value, fmt)
 
-    for scene in dict.fromkeys(table["scene"]):
-        cells = []
-        for model in order:
-            row = table[(table["scene"] == scene) & (table["model"] == model)]
-            if row.empty:
-                cells.append("-")
-                continue
-            r = row.iloc[0]
-            col = num(100 * r["col_pred"] if r["col_pred"] == r["col_pred"] else None, ".1f")
-            cells.append(col if model == GROUND_TRUTH else
-                         f"{num(r['ade'], '.3f')} / {num(r['ade_alone'], '.3f')} / {col}")
-        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
-    lines.append("")
-    return "\n".join(lines)
+    def cell(r: pd.Series, model: str) -> str:
+        col = num(r["col_pred"], ".1f", 100.0)
+        return col if model == GROUND_TRUTH else f"{num(r['ade'], '.3f')} / {num(r['ade_alone'], '.3f')} / {col}"
+
+    return _grid_markdown(table, "Neighbours: ADE with the neighbours / ADE predicted alone / Col-I (% of "
+                          "trajectories)", order, cell)
 
 
 def _mean_std(values: pd.Series) -> tuple[float, float, int]:
@@ -238,31 +228,32 @@ def summarise(runs: pd.DataFrame, metric_pair: tuple[str, str] = ("ade", "fde"))
     return tables
 
 
+def _grid_markdown(table: pd.DataFrame, title: str, models: list[str], cell) -> str:
+    """Scenes as rows, ``models`` as columns; ``cell(row, model)`` formats one table row ("-" if absent)."""
+    lines = [f"### {title}", "", "| scene | " + " | ".join(models) + " |", "|---" * (len(models) + 1) + "|"]
+    for scene in dict.fromkeys(table["scene"]):
+        cells = []
+        for model in models:
+            row = table[(table["scene"] == scene) & (table["model"] == model)]
+            cells.append("-" if row.empty else cell(row.iloc[0], model))
+        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    lines.append("")
+    return "\n".join(lines)
+
+
 def to_markdown(table: pd.DataFrame, title: str) -> str:
     """Scenes as rows, models as columns, each cell 'ADE / FDE' with +- std over seeds."""
     if table.empty:
         return f"### {title}\n\n(no runs)\n"
-    models = list(dict.fromkeys(table["model"]))
-    scenes = list(dict.fromkeys(table["scene"]))
-    lines = [f"### {title}", "", "| scene | " + " | ".join(models) + " |",
-             "|---" * (len(models) + 1) + "|"]
-    for scene in scenes:
-        cells = []
-        for model in models:
-            row = table[(table["scene"] == scene) & (table["model"] == model)]
-            if row.empty:
-                cells.append("-")
-                continue
-            r = row.iloc[0]
-            if not r["n_seeds"] or r.ade_mean != r.ade_mean:  # e.g. best-of-20 of a deterministic baseline
-                cells.append("-")
-            elif r["n_seeds"] > 1:
-                cells.append(f"{r.ade_mean:.2f}±{r.ade_std:.2f} / {r.fde_mean:.2f}±{r.fde_std:.2f}")
-            else:
-                cells.append(f"{r.ade_mean:.2f} / {r.fde_mean:.2f}")
-        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
-    lines.append("")
-    return "\n".join(lines)
+
+    def cell(r: pd.Series, model: str) -> str:
+        if not r["n_seeds"] or r.ade_mean != r.ade_mean:  # e.g. best-of-20 of a deterministic baseline
+            return "-"
+        if r["n_seeds"] > 1:
+            return f"{r.ade_mean:.2f}±{r.ade_std:.2f} / {r.fde_mean:.2f}±{r.fde_std:.2f}"
+        return f"{r.ade_mean:.2f} / {r.fde_mean:.2f}"
+
+    return _grid_markdown(table, title, list(dict.fromkeys(table["model"])), cell)
 
 
 def plot_comparison(table: pd.DataFrame, path: Path, title: str) -> None:

@@ -203,10 +203,9 @@ def test_bad_recipe_values_name_the_key():
 
 
 def _compose(*overrides: str):
-    from hydra import compose, initialize_config_dir
+    from pipelines.quickstart import compose_stage
 
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        return compose(config_name="stage2", overrides=list(overrides))
+    return compose_stage("stage2", list(overrides))
 
 
 def test_improved_is_the_default_and_paper_recipe_is_todays_training():

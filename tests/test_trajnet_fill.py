@@ -11,7 +11,6 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 
 from pipelines.config import ConfigError
 from predictor.api import Predictor
@@ -20,7 +19,6 @@ from predictor.trajnet import NUMBER_FORMAT, fill_unknown
 
 torch.set_num_threads(1)
 REPO = Path(__file__).resolve().parent.parent
-CONF = str(REPO / "conf")
 ENV = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"}
 OBS, PRED = 8, 12
 EXTRA = 2  # ped TARGETS[0] gets 14 '?' rows: the rollout must go past data.pred_len
@@ -210,8 +208,9 @@ def test_a_file_without_unknown_rows_is_echoed(tmp_path, predictor, caplog):
 
 
 def compose_predict(overrides: list[str]):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose(config_name="predict", overrides=overrides)
+    from pipelines.quickstart import compose_stage
+
+    return compose_stage("predict", overrides)
 
 
 def test_fill_options_are_checked_before_any_work(tmp_path):
