@@ -158,12 +158,15 @@ def _check_spec(file_spec: dict, expected: FeatureSpec) -> None:
 class FrozenScorer:
     """Attention weights of a frozen scorer on whole scenes (no grad, eval mode)."""
 
-    def __init__(self, scorer: AttentionScorer, provenance: Mapping[str, Any] | None = None) -> None:
+    def __init__(self, scorer: AttentionScorer, provenance: Mapping[str, Any] | None = None,
+                 source: Mapping[str, Any] | None = None) -> None:
         self.scorer = scorer.eval()
         for p in self.scorer.parameters():
             p.requires_grad_(False)
         self.spec: FeatureSpec = scorer.spec
         self.provenance: dict = dict(provenance or {})
+        # how to build this scorer again (:func:`build_scorer`): stage 2 checkpoints keep it
+        self.source: dict[str, Any] = dict(source or {"kind": "trained", "path": None})
 
     @property
     def device(self) -> torch.device:
@@ -264,7 +267,7 @@ def load_scorer(path: str | os.PathLike, expected_spec: FeatureSpec | None = Non
         scorer.load_state_dict(payload["state_dict"], strict=True)
     except (KeyError, TypeError, ValueError, RuntimeError) as exc:
         raise ScorerFormatError(f"{path}: network sizes / state_dict do not fit: {exc}") from exc
-    return FrozenScorer(scorer.to(map_location), payload["provenance"])
+    return FrozenScorer(scorer.to(map_location), payload["provenance"], {"kind": "trained", "path": str(path)})
 
 
 def random_scorer(seed: int = 0, spec: FeatureSpec = FeatureSpec(), **sizes: Any) -> FrozenScorer:
@@ -272,4 +275,29 @@ def random_scorer(seed: int = 0, spec: FeatureSpec = FeatureSpec(), **sizes: Any
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         scorer: nn.Module = AttentionScorer(spec, **sizes)
-    return FrozenScorer(scorer, {"kind": "random", "seed": int(seed), "code_revision": code_revision()})
+    return FrozenScorer(scorer, {"kind": "random", "seed": int(seed), "code_revision": code_revision()},
+                        {"kind": "random", "seed": int(seed)})
+
+
+SCORER_KINDS = ("trained", "random", "distance")
+
+
+def build_scorer(kind: str = "trained", path: str | os.PathLike | None = None, seed: int = 0,
+                 temperature: float = 1.0, spec: FeatureSpec = FeatureSpec()) -> Any:
+    """The scorer of a ``scorer`` config: ``trained`` (stage 1's file at ``path``), ``random`` (this
+    architecture, untrained, weights from ``seed``) or ``distance`` (softmax of minus the distance
+    between the circles over ``temperature`` metres; ``attention_rl.control_scorers``). The last two are
+    the attention study's controls: what a trained scorer has to beat."""
+    if kind == "trained":
+        if path in (None, ""):
+            raise ValueError("scorer.kind=trained needs scorer.path")
+        return load_scorer(path)
+    if kind == "random":
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"scorer.seed must be a non-negative int, got {seed!r}")
+        return random_scorer(seed, spec)
+    if kind == "distance":
+        from attention_rl.control_scorers import DistanceScorer
+
+        return DistanceScorer(temperature, spec)
+    raise ValueError(f"scorer.kind must be one of {list(SCORER_KINDS)}, got {kind!r}")

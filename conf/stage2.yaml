@@ -6,14 +6,21 @@ defaults:
   - predictor: social_lstm
   - recipe: improved   # improved (own frames, residual on CV, trained as used; the default since it beat CV
   #                      on the five folds, results/stage2_improved/) | paper (the reproduction)
+  - study: null       # a cell of the attention study (conf/study/: recipe + fusion + scorer), results/README.md
   - preset: paper
   - preset/stage2@_global_: ${preset}
   - override hydra/launcher: parallel
 
 seed: 0
+study_cell: null       # set by conf/study/
 resume: false          # continue a killed run from <run dir>/checkpoints/last.pt
-scorer:
-  path: null           # null = the scorer shipped with the project (attention_rl/assets/scorer.pt)
+scorer:                # the attention input (fusion=embed|weighted)
+  kind: trained        # trained: stage 1's scorer file (path) | the attention study's controls: random (the same
+  #                      network untrained, weights from scorer.seed) | distance (softmax over neighbours of
+  #                      -(distance between the circles) / temperature; attention_rl/control_scorers.py)
+  path: null           # kind=trained: null = the scorer shipped with the project (attention_rl/assets/scorer.pt)
+  seed: 0              # kind=random: the seed of its weights (fixed, not the run's seed)
+  temperature: 1.0     # kind=distance: metres
 train:                 # mirrors predictor.train.TrainConfig (seed comes from the top-level `seed`)
   lr: 0.003
   rmsprop_alpha: 0.99

@@ -54,6 +54,29 @@ class Stage2Settings:
     plots: bool
     trajectory_plots: int
     recipe: str = "paper"
+    scorer_kind: str = "trained"  # trained | random | distance (attention_rl.scorer.build_scorer)
+    scorer_seed: int = 0
+    scorer_temperature: float = 1.0
+
+    def build_scorer(self) -> Any:
+        """The scorer of this run (None for fusion=none)."""
+        if self.model is None or not self.model.uses_attention:
+            return None
+        from attention_rl.scorer import build_scorer
+
+        return build_scorer(self.scorer_kind, self.scorer_path, self.scorer_seed, self.scorer_temperature)
+
+    @property
+    def scorer_label(self) -> str | None:
+        """What the results call this run's scorer: ``default`` (the shipped file), a file's path,
+        ``random`` or ``distance``; None without attention."""
+        if self.model is None or not self.model.uses_attention:
+            return None
+        if self.scorer_kind != "trained":
+            return self.scorer_kind
+        if self.scorer_path is not None and self.scorer_path.resolve() == default_scorer_path().resolve():
+            return "default"
+        return str(self.scorer_path)
 
 
 def settings_from_config(cfg: DictConfig) -> Stage2Settings:
@@ -88,7 +111,19 @@ def settings_from_config(cfg: DictConfig) -> Stage2Settings:
 
         model = build(ModelConfig, cfg.predictor, "predictor", ignore=("name",))
         train = build(TrainConfig, dict(cfg.train) | {"seed": seed}, "train")
-        if model.uses_attention:
+    from attention_rl.scorer import SCORER_KINDS
+
+    kind = cfg.scorer.get("kind", "trained")
+    if kind not in SCORER_KINDS:
+        raise ConfigError(f"scorer.kind must be one of {list(SCORER_KINDS)}, got {kind!r}")
+    scorer_seed = cfg.scorer.get("seed", 0)
+    if isinstance(scorer_seed, bool) or not isinstance(scorer_seed, int) or scorer_seed < 0:
+        raise ConfigError(f"scorer.seed must be a non-negative int, got {scorer_seed!r}")
+    temperature = cfg.scorer.get("temperature", 1.0)
+    if isinstance(temperature, bool) or not isinstance(temperature, (int, float)) or not temperature > 0:
+        raise ConfigError(f"scorer.temperature must be a number > 0 (metres), got {temperature!r}")
+    if name == "social_lstm":
+        if model.uses_attention and kind == "trained":
             scorer_path = Path(cfg.scorer.path) if cfg.scorer.path else default_scorer_path()
             if not scorer_path.is_file():
                 raise ConfigError(f"scorer.path: no scorer file at {scorer_path} (train one with "
@@ -102,7 +137,8 @@ def settings_from_config(cfg: DictConfig) -> Stage2Settings:
     return Stage2Settings(seed=seed, resume=bool(cfg.resume), predictor=name, data_name=data_name, data=data,
                           synthetic=synthetic, model=model, train=train, scorer_path=scorer_path,
                           n_samples=int(cfg.eval.n_samples), plots=bool(cfg.eval.plots),
-                          trajectory_plots=int(cfg.eval.trajectory_plots), recipe=recipe)
+                          trajectory_plots=int(cfg.eval.trajectory_plots), recipe=recipe, scorer_kind=kind,
+                          scorer_seed=scorer_seed, scorer_temperature=float(temperature))
 
 
 def prepare_data(settings: Stage2Settings) -> dict[str, WindowSet]:
@@ -149,6 +185,25 @@ def json_ready(value: Any) -> Any:
     return value
 
 
+# Config keys that say where and how a run ran, not what it computes: a sweep re-run on another machine (another
+# checkout path, thread count or device) still recognises its finished runs.
+MACHINE_KEYS = ("resume", "train.progress_bar", "train.attention_cache_dir", "train.num_threads", "train.device",
+                "eval.plots", "eval.trajectory_plots", "data.root")
+
+
+def _result_config(config: dict[str, Any]) -> dict[str, Any]:
+    """``config`` without :data:`MACHINE_KEYS`."""
+    out = json.loads(json.dumps(config))
+    for key in MACHINE_KEYS:
+        *parents, leaf = key.split(".")
+        node = out
+        for name in parents:
+            node = node.get(name) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.pop(leaf, None)
+    return out
+
+
 def finished_record(run_dir: Path, cfg: DictConfig) -> dict[str, Any] | None:
     """The metrics.json of a run that already finished with this very config, else None: a re-run sweep
     (``resume=true``) skips it instead of training it again. A different config is refused, not mixed."""
@@ -161,10 +216,26 @@ def finished_record(run_dir: Path, cfg: DictConfig) -> dict[str, Any] | None:
         return None  # written atomically, so only a foreign file; the run is redone and overwrites it
     now = json.loads(json.dumps(json_ready(OmegaConf.to_container(cfg, resolve=True)), default=str))
     then = dict(record.get("config") or {})
-    if {k: v for k, v in then.items() if k != "resume"} != {k: v for k, v in now.items() if k != "resume"}:
+    if _result_config(then) != _result_config(now):
         raise ConfigError(f"resume=true: {path} holds a finished run of another config; use another "
                           f"hydra.run.dir (or delete it to redo the run)")
     return record
+
+
+def _device_name(settings: Stage2Settings) -> str:
+    """Where the model ran: ``cpu`` or the CUDA device's name (the study records it per run)."""
+    device = getattr(settings.train, "device", "cpu") if settings.train is not None else "cpu"
+    if str(device).startswith("cuda"):
+        import torch
+
+        return f"{device} ({torch.cuda.get_device_name(torch.device(device))})"
+    return str(device)
+
+
+def _torch_threads() -> int:
+    import torch
+
+    return int(torch.get_num_threads())
 
 
 def write_json(path: Path, record: dict[str, Any]) -> None:
@@ -192,6 +263,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     test_set = sets["test"]
     record: dict[str, Any] = {"fold": settings.data.fold, "data": settings.data_name, "model": settings.predictor,
                               "fusion": None, "seed": settings.seed, "recipe": settings.recipe,
+                              "study_cell": cfg.get("study_cell"),
                               # the all-scene model has no held-out scene: it is scored on the val parts
                               "test_split": "val" if settings.data.fold == ALL_SCENES else "test"}
     reference = evaluation_record(None, test_set)  # constant velocity, linear and the truth's Col-I
@@ -204,10 +276,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
                    "n_windows": len(test_set), "n_trajectories": test_set.n_trajectories,
                    "per_file": result["per_file"]}
     else:
-        from attention_rl.scorer import load_scorer
         from predictor.train import load_checkpoint, train
 
-        scorer = load_scorer(settings.scorer_path) if settings.scorer_path else None
+        scorer = settings.build_scorer()
         emit, writer = tensorboard_logger(run_dir)
         history = train(settings.model, settings.train, sets["train"], sets["val"], scorer, run_dir,
                         resume=settings.resume, logger=emit)
@@ -220,11 +291,13 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
                                 batch_windows=settings.train.eval_batch_windows,
                                 max_pairs=settings.train.eval_max_pairs)
         record |= {"best_epoch": int(ckpt["epoch"]), "epochs": len(history),
-                   "scorer": str(settings.scorer_path) if settings.scorer_path else None}
+                   "scorer": settings.scorer_label,
+                   "scorer_source": None if scorer is None else getattr(scorer, "source", None)}
         if settings.plots:
             plot_curves(history, run_dir / "training_curves.png")
             plot_trajectories(model, test_set, scorer, settings.trajectory_plots, run_dir / "trajectories")
-    record |= {"baselines": base, "col_gt": reference["col_gt"], "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
+    record |= {"baselines": base, "col_gt": reference["col_gt"], "wall_seconds": time.perf_counter() - started,
+               "device": _device_name(settings), "torch_threads": _torch_threads(), "code_revision": code_revision(),
                "config": OmegaConf.to_container(cfg, resolve=True)}
     write_json(run_dir / "metrics.json", record)
     log.info("%s on fold %s: ADE %.3f m, FDE %.3f m (constant velocity %.3f / %.3f)", settings.predictor,

@@ -96,6 +96,16 @@ def scorer_for(checkpoint: dict[str, Any], model: SocialLSTM, scorer_path: str |
             logger.info("%s has fusion=none: scorer.path=%s is not used", source, scorer_path)
         return None
     want = checkpoint.get("scorer_fingerprint")
+    recipe = checkpoint.get("scorer_source") or {}
+    if scorer_path in (None, "") and recipe.get("kind") in ("random", "distance"):
+        # a control of the attention study: rebuilt from its recipe, then checked like a file
+        from attention_rl.scorer import build_scorer
+
+        control = build_scorer(**{k: v for k, v in recipe.items() if k != "path"})
+        if want is not None and scorer_fingerprint(control) != want:
+            raise ScorerMismatchError(f"{source} was trained with a {recipe['kind']} scorer of fingerprint "
+                                      f"{want[:16]}..., but rebuilding it gives another one")
+        return control
     if scorer_path in (None, ""):
         path = shipped_scorer(want)
     else:

@@ -46,7 +46,10 @@ class WindowAttention:
 
 
 def scorer_fingerprint(scorer: Any) -> str:
-    """Hash of the scorer's feature spec and weights: what its outputs depend on."""
+    """Hash of the scorer's feature spec and weights: what its outputs depend on (a scorer without
+    weights, such as the distance control, gives its own ``fingerprint()``)."""
+    if callable(getattr(scorer, "fingerprint", None)):
+        return str(scorer.fingerprint())
     h = hashlib.sha256()
     h.update(json.dumps(scorer.spec.to_dict(), sort_keys=True).encode())
     module = getattr(scorer, "scorer", None)

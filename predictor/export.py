@@ -18,7 +18,7 @@ from predictor.train import load_checkpoint
 
 # Fields of a training checkpoint that a shipped model keeps; the rest only serves resume=true.
 KEPT_FIELDS = ("format_version", "model_config", "train_config", "model", "epoch", "history", "best_val_ade",
-               "scorer_fingerprint")
+               "scorer_fingerprint", "scorer_source")
 
 
 def run_files(run_dir: str | os.PathLike) -> dict[str, Path]:

@@ -407,7 +407,8 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
         return {"format_version": CHECKPOINT_VERSION, "model_config": model_cfg.to_dict(),
                 "train_config": train_cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
                 "scheduler": sched.state_dict(), "epoch": epoch, "history": history, "rng": _rng_state(),
-                "best_val_ade": best_ade, "scorer_fingerprint": fingerprint}
+                "best_val_ade": best_ade, "scorer_fingerprint": fingerprint,
+                "scorer_source": getattr(scorer, "source", None) if fingerprint is not None else None}
 
     F = train_cfg.loss_from_frame
     for epoch in range(start_epoch, train_cfg.epochs):

@@ -1,0 +1,86 @@
+"""Attention that an RL-trained scorer must beat to count as learned: the study's controls.
+
+A trained scorer's weights fall with distance, but so do a random scorer's (issue 13 measured Spearman
+-0.52 and -0.54 on ZARA1 frames): ordering neighbours by distance is free. :class:`DistanceScorer` is
+that free ordering made explicit, a softmax over minus the distance between the circles,
+
+    w_ij = exp(-(|p_j - p_i| - r_i - r_j) / T) / sum_k exp(-(|p_k - p_i| - r_i - r_k) / T),
+
+over the present neighbours j != i, with one fixed temperature T (metres). With one radius for
+everybody (ETH/UCY gives none: ``spec.default_radius``) the radii cancel and this is the softmax of
+minus the centre distance. It has the frozen scorer's interface (``spec``, ``attention``, ``source``,
+``fingerprint``), so stage 2 trains and rolls out with it unchanged. The other control, an untrained
+scorer of the trained one's architecture, is ``attention_rl.scorer.random_scorer``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from attention_rl.features import FeatureSpec
+from attention_rl.networks import masked_softmax
+
+
+class DistanceScorer:
+    """Weights by distance alone: softmax over neighbours of -(distance between circles) / temperature."""
+
+    def __init__(self, temperature: float = 1.0, spec: FeatureSpec = FeatureSpec()) -> None:
+        if isinstance(temperature, bool) or not isinstance(temperature, (int, float)) or not temperature > 0:
+            raise ValueError(f"scorer.temperature must be a number > 0 (metres), got {temperature!r}")
+        self.temperature = float(temperature)
+        self.spec = spec
+        self.source: dict[str, Any] = {"kind": "distance", "temperature": self.temperature}
+        self.provenance: dict[str, Any] = dict(self.source)
+        self._device = torch.device("cpu")
+
+    @property
+    def device(self) -> torch.device:
+        return self._device
+
+    def to(self, device: torch.device | str) -> "DistanceScorer":
+        self._device = torch.device(device)
+        return self
+
+    def fingerprint(self) -> str:
+        """What the weights depend on: the rule, its temperature and the feature spec's radius."""
+        blob = json.dumps({"kind": "distance", "temperature": self.temperature,
+                           "default_radius": self.spec.default_radius}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()
+
+    @torch.no_grad()
+    def attention(self, positions: Tensor | np.ndarray, velocities: Tensor | np.ndarray | None,
+                  present: Tensor | np.ndarray, radii: Tensor | np.ndarray | None = None,
+                  headings: Tensor | np.ndarray | None = None,
+                  return_logits: bool = False) -> Tensor | tuple[Tensor, Tensor]:
+        """Weights (T, P, P) like ``FrozenScorer.attention``: row i over its present neighbours (sum 1;
+        0 on the diagonal, for absent pedestrians and for a pedestrian alone). Velocities and headings
+        are accepted for the interface and not used."""
+        pos = torch.as_tensor(positions, dtype=torch.float32, device=self._device)
+        single = pos.ndim == 2
+        if single:
+            pos = pos[None]
+        if pos.ndim != 3 or pos.shape[-1] != 2:
+            raise ValueError(f"positions must be (T, P, 2), got {tuple(pos.shape)}")
+        T, P = pos.shape[:2]
+        pres = torch.as_tensor(present, dtype=torch.bool, device=self._device)
+        pres = pres.expand(T, P) if pres.ndim == 1 else pres.reshape(T, P)
+        if radii is None:
+            rad = pos.new_full((T, P), self.spec.default_radius)
+        else:
+            rad = torch.as_tensor(radii, dtype=torch.float32, device=self._device)
+            rad = rad.expand(T, P) if rad.ndim == 1 else rad.reshape(T, P)
+        gap = torch.linalg.vector_norm(pos[:, None, :, :] - pos[:, :, None, :], dim=-1)  # [t, i, j]
+        gap = gap - rad[:, :, None] - rad[:, None, :]
+        eye = torch.eye(P, dtype=torch.bool, device=self._device)
+        mask = pres[:, :, None] & pres[:, None, :] & ~eye
+        logits = torch.where(mask, -gap / self.temperature, torch.zeros_like(gap))
+        weights = masked_softmax(logits, mask)
+        if single:
+            weights, logits = weights[0], logits[0]
+        return (weights, logits) if return_logits else weights

@@ -1,0 +1,9 @@
+# @package _global_
+# Attention study cell improved_distance: control: softmax over neighbours of -(distance between the circles) / 1 m.
+defaults:
+  - override /recipe: improved
+study_cell: improved_distance
+predictor:
+  fusion: embed
+scorer:
+  kind: distance

@@ -1,0 +1,9 @@
+# @package _global_
+# Attention study cell improved_embed: the paper's model (attention embedded in the LSTM input), stage 1's default scorer.
+defaults:
+  - override /recipe: improved
+study_cell: improved_embed
+predictor:
+  fusion: embed
+scorer:
+  kind: trained

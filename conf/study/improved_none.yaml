@@ -1,0 +1,9 @@
+# @package _global_
+# Attention study cell improved_none: the Social-LSTM of the improved recipe: what attention is compared with.
+defaults:
+  - override /recipe: improved
+study_cell: improved_none
+predictor:
+  fusion: none
+scorer:
+  kind: trained

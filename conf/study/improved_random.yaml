@@ -1,0 +1,9 @@
+# @package _global_
+# Attention study cell improved_random: control: the scorer's architecture untrained (weights from scorer.seed=0).
+defaults:
+  - override /recipe: improved
+study_cell: improved_random
+predictor:
+  fusion: embed
+scorer:
+  kind: random

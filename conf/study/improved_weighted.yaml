@@ -1,0 +1,9 @@
+# @package _global_
+# Attention study cell improved_weighted: attention scaling each neighbour's hidden state in the social tensor.
+defaults:
+  - override /recipe: improved
+study_cell: improved_weighted
+predictor:
+  fusion: weighted
+scorer:
+  kind: trained

@@ -1,0 +1,9 @@
+# @package _global_
+# Attention study cell paper_embed: the reproduction's Attention-Social-LSTM (paper recipe).
+defaults:
+  - override /recipe: paper
+study_cell: paper_embed
+predictor:
+  fusion: embed
+scorer:
+  kind: trained
