@@ -19,6 +19,7 @@ import pandas as pd
 
 from pipelines.config import UserError
 from pipelines.report_stage1 import Stage1ReportError, find_stage1_runs, make_stage1_report
+from pipelines.report_study import scorer_label, study_sections
 
 FOLD_ORDER = ["eth", "hotel", "univ", "zara1", "zara2"]
 FOLD_LABELS = {"eth": "ETH", "hotel": "HOTEL", "univ": "UNIV", "zara1": "ZARA1", "zara2": "ZARA2"}
@@ -40,6 +41,8 @@ MODEL_ORDER = [
     "Social-LSTM [improved]",
     "Attention-Social-LSTM (embed) [improved]",
     "Attention-Social-LSTM (weighted) [improved]",
+    "Attention-Social-LSTM (embed) [improved, random scorer]",
+    "Attention-Social-LSTM (embed) [improved, distance scorer]",
 ]
 GROUND_TRUTH = "Ground truth"  # only its Col-I: how often the recorded people come within 0.2 m
 REQUIRED_KEYS = ("fold", "model", "seed", "ade", "fde", "per_file")
@@ -49,15 +52,19 @@ class ReportError(UserError):
     """A metrics.json that cannot be used, named by its path."""
 
 
-def model_label(model: str, fusion: str | None, recipe: str | None = None) -> str:
-    """One display name per (model, fusion, recipe) so seeds of the same variant pool together; runs
-    without a recorded recipe are the paper's (they predate the recipes)."""
+def model_label(model: str, fusion: str | None, recipe: str | None = None, scorer: str | None = None) -> str:
+    """One display name per (model, fusion, recipe, scorer) so seeds of the same variant pool together; runs
+    without a recorded recipe are the paper's (they predate the recipes); ``scorer`` is
+    ``report_study.scorer_label`` (``default`` is not shown)."""
     if model == "constant_velocity":
         return "Constant velocity"
     if model == "linear":
         return "Linear"
     name = "Social-LSTM" if fusion in (None, "none") else f"Attention-Social-LSTM ({fusion})"
-    return name if recipe in (None, "paper") else f"{name} [{recipe}]"
+    tags = [] if recipe in (None, "paper") else [recipe]
+    if scorer not in (None, "default") and fusion not in (None, "none"):
+        tags.append(f"{scorer} scorer")
+    return f"{name} [{', '.join(tags)}]" if tags else name
 
 
 def _read_metrics(path: Path) -> dict[str, Any]:
@@ -71,14 +78,19 @@ def _read_metrics(path: Path) -> dict[str, Any]:
     return record
 
 
-def collect_runs(sweep_dir: Path) -> pd.DataFrame:
-    """One row per (run, scene row): fold-level rows have ``file`` = None, per-file rows name the file."""
+def read_records(sweep_dir: Path) -> list[tuple[Path, dict[str, Any]]]:
+    """Every metrics.json below ``sweep_dir`` with its path, checked (a bad one is named)."""
     paths = sorted(sweep_dir.rglob("metrics.json"))
     if not paths:
         raise ReportError(f"{sweep_dir}: no metrics.json found below this directory")
+    return [(path, _read_metrics(path)) for path in paths]
+
+
+def collect_runs(sweep_dir: Path) -> pd.DataFrame:
+    """One row per (run, scene row): fold-level rows have ``file`` = None, per-file rows name the file."""
     rows: list[dict[str, Any]] = []
     dedicated_baselines: set[tuple[str, str]] = set()
-    records = [(path, _read_metrics(path)) for path in paths]
+    records = read_records(sweep_dir)
     for _, record in records:
         if record["model"] in ("constant_velocity", "linear"):
             dedicated_baselines.add((record["fold"], record["model"]))
@@ -116,7 +128,8 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
     # newer records (with Col-I, col_gt) first: their baseline blocks are the complete ones
     records.sort(key=lambda item: item[1].get("col_gt") is None)
     for path, record in records:
-        add(record, model_label(record["model"], record.get("fusion"), record.get("recipe")), path)
+        add(record, model_label(record["model"], record.get("fusion"), record.get("recipe"), scorer_label(record)),
+            path)
         for name, baseline in (record.get("baselines") or {}).items():
             key = (record["fold"], name)
             # Deterministic baselines are identical across seeds and variants: count them once per fold.
@@ -284,8 +297,9 @@ def plot_comparison(table: pd.DataFrame, path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def make_report(sweep_dir: Path, out_dir: Path | None = None) -> dict[str, Path]:
-    """Write results.md, results_*.csv and comparison plots; returns the written paths."""
+def make_report(sweep_dir: Path, out_dir: Path | None = None, study_csv: Path | None = None) -> dict[str, Path]:
+    """Write results.md, results_*.csv and comparison plots (and, for runs of the attention study, its
+    per-run CSV at ``study_csv`` and the paired differences); returns the written paths."""
     sweep_dir = Path(sweep_dir)
     out_dir = Path(out_dir) if out_dir else sweep_dir / "report"
     has_stage2 = any(sweep_dir.rglob("metrics.json"))
@@ -305,6 +319,12 @@ def make_report(sweep_dir: Path, out_dir: Path | None = None) -> dict[str, Path]
         written.update(stage1_written)
     if has_stage2:
         sections += _stage2_sections(sweep_dir, out_dir, written)
+        records = [record for _, record in read_records(sweep_dir)]
+        if any(record.get("study_cell") for record in records):
+            try:
+                sections += study_sections(records, out_dir, study_csv, written)
+            except ValueError as error:
+                raise ReportError(f"{sweep_dir}: {error}") from error
     markdown_path = out_dir / "results.md"
     markdown_path.write_text("\n".join(sections))
     written["markdown"] = markdown_path
@@ -347,8 +367,10 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweep_dir", type=Path, help="directory holding the sweep's run directories")
     parser.add_argument("--out", type=Path, default=None, help="output directory (default DIR/report)")
+    parser.add_argument("--study-csv", type=Path, default=None,
+                        help="where the attention study's per-run CSV goes (default OUT/attention_study.csv)")
     args = parser.parse_args(argv)
-    written = make_report(args.sweep_dir, args.out)
+    written = make_report(args.sweep_dir, args.out, args.study_csv)
     print(written["markdown"].read_text())
     for name, path in written.items():
         print(f"wrote {name}: {path}")

@@ -1,0 +1,210 @@
+"""The attention study: does RL attention help prediction? One CSV row per run and paired differences.
+
+``pipelines.report`` calls this for a sweep whose runs carry a ``study_cell`` (``conf/study/``). Each
+comparison pairs two variants trained on the same fold with the same seed (same data order, same
+initialisation of the shared layers), so the difference of a pair removes what the fold and the seed
+contribute to both. For every recipe and comparison it reports the mean paired difference with a 95 %
+**paired t** interval (Student t with n - 1 degrees of freedom over the n pairs), in metres and in per cent
+of the control, over all (fold, seed) pairs, per fold (pairs = seeds), and for the five-fold average
+(one pair per seed that has all five folds in both variants, which is how the paper's -6.2 % ADE /
+-6.3 % FDE are computed: relative change of the averaged error).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+STUDY_COLUMNS = ["recipe", "fold", "fusion", "scorer", "seed", "ade", "fde", "ade_best_of_20", "fde_best_of_20",
+                 "ade_alone", "fde_alone", "col_pred"]
+FOLDS = ["eth", "hotel", "univ", "zara1", "zara2"]
+PAPER_CHANGE_PCT = {"ade": -6.2, "fde": -6.3}  # the paper's attention vs Social-LSTM, five-fold average
+# (name, treatment (fusion, scorer), control (fusion, scorer)): if RL attention helps, embed beats all three
+COMPARISONS = [
+    ("embed - none", ("embed", "default"), ("none", "default")),
+    ("embed - random scorer", ("embed", "default"), ("embed", "random")),
+    ("embed - distance", ("embed", "default"), ("embed", "distance")),
+    ("weighted - none", ("weighted", "default"), ("none", "default")),
+]
+METRICS = ("ade", "fde")
+
+
+def scorer_label(record: dict[str, Any]) -> str:
+    """``default`` (stage 1's shipped scorer, and every fusion=none run), ``random``, ``distance``, or the
+    stem of another scorer file."""
+    if record.get("fusion") in (None, "none"):
+        return "default"
+    value = record.get("scorer")
+    if value in (None, "default", "random", "distance"):
+        return value or "default"
+    stem = Path(str(value)).stem
+    return "default" if stem == "scorer" else stem
+
+
+def study_rows(records: list[dict[str, Any]]) -> pd.DataFrame:
+    """One row per Social-LSTM run, :data:`STUDY_COLUMNS`, sorted by recipe, fusion, scorer, fold, seed."""
+    rows = [{"recipe": r.get("recipe") or "paper", "fold": r["fold"], "fusion": r.get("fusion") or "none",
+             "scorer": scorer_label(r), "seed": int(r["seed"]), **{k: r.get(k) for k in STUDY_COLUMNS[5:]}}
+            for r in records if r.get("model") == "social_lstm"]
+    table = pd.DataFrame(rows, columns=STUDY_COLUMNS)
+    if table.empty:
+        return table
+    duplicated = table.duplicated(subset=STUDY_COLUMNS[:5], keep=False)
+    if duplicated.any():
+        first = table[duplicated].iloc[0]
+        raise ValueError(f"two runs of the same study cell: {dict(first[STUDY_COLUMNS[:5]])}")
+    fold_rank = {f: k for k, f in enumerate(FOLDS)}
+    return (table.assign(_fold=table["fold"].map(lambda f: fold_rank.get(f, len(FOLDS))))
+            .sort_values(["recipe", "fusion", "scorer", "_fold", "seed"]).drop(columns="_fold")
+            .reset_index(drop=True))
+
+
+def paired_interval(diffs: np.ndarray, level: float = 0.95) -> tuple[float, float, float, float]:
+    """(mean, low, high, two-sided p) of the paired t test that the mean difference is 0; NaN interval
+    and p for fewer than two pairs (or zero spread: p = 0 unless the mean is 0 too)."""
+    from scipy import stats
+
+    d = np.asarray(diffs, dtype=float)
+    n = len(d)
+    if n == 0:
+        return math.nan, math.nan, math.nan, math.nan
+    mean = float(d.mean())
+    if n < 2:
+        return mean, math.nan, math.nan, math.nan
+    se = float(d.std(ddof=1)) / math.sqrt(n)
+    if se == 0.0:
+        return mean, mean, mean, 0.0 if mean != 0.0 else 1.0
+    half = float(stats.t.ppf(0.5 + level / 2.0, n - 1)) * se
+    p = float(2.0 * stats.t.sf(abs(mean) / se, n - 1))
+    return mean, mean - half, mean + half, p
+
+
+def _variant(rows: pd.DataFrame, recipe: str, fusion: str, scorer: str) -> pd.DataFrame:
+    part = rows[(rows["recipe"] == recipe) & (rows["fusion"] == fusion) & (rows["scorer"] == scorer)]
+    return part.set_index(["fold", "seed"])
+
+
+def paired_differences(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per recipe, comparison and scope (``all`` pairs, one fold, or ``AVG``: the five-fold average per
+    seed): n pairs and, for ADE and FDE, the mean difference in metres and in per cent of the control
+    with their 95 % paired t intervals and p-values."""
+    records = []
+    for recipe in sorted(set(rows["recipe"])):
+        for name, (t_fusion, t_scorer), (c_fusion, c_scorer) in COMPARISONS:
+            treat = _variant(rows, recipe, t_fusion, t_scorer)
+            ctrl = _variant(rows, recipe, c_fusion, c_scorer)
+            both = treat.index.intersection(ctrl.index)
+            if len(both) == 0:
+                continue
+            t, c = treat.loc[both], ctrl.loc[both]
+            scopes: list[tuple[str, pd.DataFrame, pd.DataFrame]] = [("all", t, c)]
+            for fold in [f for f in FOLDS if f in set(both.get_level_values("fold"))]:
+                scopes.append((fold, t.xs(fold, level="fold", drop_level=False),
+                               c.xs(fold, level="fold", drop_level=False)))
+            seeds = sorted(s for s in set(both.get_level_values("seed"))
+                           if all((f, s) in both for f in FOLDS))
+            if seeds:  # five-fold averages per seed
+                avg_t = pd.DataFrame({m: [t.loc[[(f, s) for f in FOLDS], m].mean() for s in seeds] for m in METRICS})
+                avg_c = pd.DataFrame({m: [c.loc[[(f, s) for f in FOLDS], m].mean() for s in seeds] for m in METRICS})
+                scopes.append(("AVG", avg_t, avg_c))
+            for scope, a, b in scopes:
+                record: dict[str, Any] = {"recipe": recipe, "comparison": name, "scope": scope, "n_pairs": len(a)}
+                for m in METRICS:
+                    x, y = a[m].to_numpy(float), b[m].to_numpy(float)
+                    mean, lo, hi, p = paired_interval(x - y)
+                    rel, rlo, rhi, _ = paired_interval(100.0 * (x - y) / y)
+                    record |= {f"d_{m}": mean, f"d_{m}_lo": lo, f"d_{m}_hi": hi, f"p_{m}": p,
+                               f"d_{m}_pct": rel, f"d_{m}_pct_lo": rlo, f"d_{m}_pct_hi": rhi}
+                records.append(record)
+    return pd.DataFrame(records)
+
+
+def _ci(r: pd.Series, key: str, fmt: str, unit: str = "") -> str:
+    mean, lo, hi = r[key], r[f"{key}_lo"], r[f"{key}_hi"]
+    if lo != lo:
+        return f"{mean:{fmt}}{unit}"
+    return f"{mean:{fmt}}{unit} [{lo:{fmt}}, {hi:{fmt}}]"
+
+
+def differences_markdown(diffs: pd.DataFrame) -> str:
+    """One table per recipe: comparison x scope, relative and absolute paired differences."""
+    if diffs.empty:
+        return "### Attention study: paired differences\n\n(no comparison has both variants yet)\n"
+    lines = ["### Attention study: paired differences (treatment - control, same fold and seed)", "",
+             "Mean over pairs with a 95 % paired t interval; negative = the treatment predicts better. "
+             f"The paper reports {PAPER_CHANGE_PCT['ade']} % ADE / {PAPER_CHANGE_PCT['fde']} % FDE for "
+             "attention over Social-LSTM (five-fold average). `AVG`: the five-fold average per seed.", ""]
+    for recipe, part in diffs.groupby("recipe", sort=True):
+        lines += [f"#### recipe `{recipe}`", "",
+                  "| comparison | scope | pairs | ΔADE % | ΔFDE % | ΔADE m | ΔFDE m | p (ADE) |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for _, r in part.iterrows():
+            lines.append(f"| {r['comparison']} | {r['scope']} | {r['n_pairs']} | {_ci(r, 'd_ade_pct', '+.1f')} | "
+                         f"{_ci(r, 'd_fde_pct', '+.1f')} | {_ci(r, 'd_ade', '+.3f')} | {_ci(r, 'd_fde', '+.3f')} | "
+                         f"{'-' if r['p_ade'] != r['p_ade'] else format(r['p_ade'], '.3f')} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def plot_differences(diffs: pd.DataFrame, path: Path) -> None:
+    """Per-fold (and AVG) relative differences with their 95 % intervals, one panel per metric and recipe."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    part = diffs[diffs["scope"] != "all"]
+    if part.empty:
+        return
+    recipes = sorted(set(part["recipe"]))
+    scopes = [s for s in [*FOLDS, "AVG"] if s in set(part["scope"])]
+    comparisons = [c[0] for c in COMPARISONS if c[0] in set(part["comparison"])]
+    fig, axes = plt.subplots(len(recipes), 2, figsize=(12, 3.6 * len(recipes)), squeeze=False)
+    width = 0.8 / max(1, len(comparisons))
+    x = np.arange(len(scopes))
+    for row, recipe in enumerate(recipes):
+        for col, m in enumerate(METRICS):
+            ax = axes[row, col]
+            for k, name in enumerate(comparisons):
+                sel = part[(part["recipe"] == recipe) & (part["comparison"] == name)].set_index("scope").reindex(scopes)
+                mean = sel[f"d_{m}_pct"].to_numpy(float)
+                err = np.vstack((mean - sel[f"d_{m}_pct_lo"].to_numpy(float), sel[f"d_{m}_pct_hi"].to_numpy(float) - mean))
+                ax.errorbar(x + (k - (len(comparisons) - 1) / 2) * width, mean, yerr=np.nan_to_num(err), fmt="o",
+                            capsize=3, label=name)
+            ax.axhline(0.0, color="black", linewidth=0.8)
+            ax.axhline(PAPER_CHANGE_PCT[m], color="grey", linestyle="--", linewidth=0.8, label="paper")
+            ax.set_xticks(x, [s.upper() for s in scopes])
+            ax.set_ylabel(f"Δ{m.upper()} (% of control)")
+            ax.set_title(f"recipe {recipe}: {m.upper()}, 95 % paired t intervals")
+        axes[row, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def study_sections(records: list[dict[str, Any]], out_dir: Path, csv_path: Path | None,
+                   written: dict[str, Path]) -> list[str]:
+    """Write the study CSV (default ``out_dir/attention_study.csv``), the paired differences (CSV, markdown)
+    and their plot; returns the markdown sections."""
+    rows = study_rows(records)
+    csv_path = Path(csv_path) if csv_path else out_dir / "attention_study.csv"
+    csv_path.parent.mkdir(parents=True, exist_ok=True)
+    rows.to_csv(csv_path, index=False, float_format="%.6f")
+    written["study"] = csv_path
+    diffs = paired_differences(rows)
+    sections = [f"## Attention study ({len(rows)} runs; per-run rows in `{csv_path.name}`)", ""]
+    counts = rows.groupby(["recipe", "fusion", "scorer"]).size().rename("runs").reset_index()
+    sections += ["| recipe | fusion | scorer | runs |", "|---|---|---|---|"]
+    sections += [f"| {r.recipe} | {r.fusion} | {r.scorer} | {r.runs} |" for r in counts.itertuples()]
+    sections.append("")
+    if not diffs.empty:
+        diffs.to_csv(out_dir / "attention_study_differences.csv", index=False, float_format="%.6f")
+        written["study_differences"] = out_dir / "attention_study_differences.csv"
+        plot_differences(diffs, out_dir / "attention_study_differences.png")
+        written["plot_study_differences"] = out_dir / "attention_study_differences.png"
+    sections.append(differences_markdown(diffs))
+    return sections

@@ -1,0 +1,243 @@
+"""The attention study's pieces: the control scorers, the study cells, and the paired statistics.
+
+Reference values are computed here independently (explicit softmax, hand-worked t intervals), not by
+calling the code under test twice.
+"""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from attention_rl.control_scorers import DistanceScorer
+from attention_rl.scorer import SCORER_KINDS, build_scorer, random_scorer
+from pipelines.quickstart import compose_stage
+from pipelines.report import ReportError, make_report
+from pipelines.report_study import STUDY_COLUMNS, paired_differences, paired_interval, scorer_label, study_rows
+from pipelines.stage2_predict import finished_record, settings_from_config
+from predictor.attention_cache import scorer_fingerprint
+
+CELLS = {"improved_none": ("improved", "none", "trained"), "improved_embed": ("improved", "embed", "trained"),
+         "improved_weighted": ("improved", "weighted", "trained"),
+         "improved_random": ("improved", "embed", "random"), "improved_distance": ("improved", "embed", "distance"),
+         "paper_none": ("paper", "none", "trained"), "paper_embed": ("paper", "embed", "trained")}
+
+
+# ---------------------------------------------------------------- distance scorer
+
+def test_distance_scorer_is_the_softmax_of_minus_the_gap_between_circles() -> None:
+    rng = np.random.default_rng(0)
+    pos = rng.uniform(0, 6, size=(3, 5, 2))
+    present = np.ones((3, 5), bool)
+    present[1, 4] = False
+    radii = rng.uniform(0.2, 0.4, size=5)
+    w = DistanceScorer(temperature=0.7).attention(pos, np.zeros_like(pos), present, radii=radii).numpy()
+    for t in range(3):
+        for i in range(5):
+            others = [j for j in range(5) if j != i and present[t, j]]
+            if not present[t, i]:
+                assert np.all(w[t, i] == 0)
+                continue
+            gap = np.array([np.hypot(*(pos[t, j] - pos[t, i])) - radii[i] - radii[j] for j in others])
+            ref = np.exp(-gap / 0.7) / np.exp(-gap / 0.7).sum()
+            assert np.allclose(w[t, i, others], ref, atol=1e-6)
+            assert w[t, i, i] == 0 and abs(w[t, i].sum() - 1) < 1e-6
+    assert np.all(w[1, :, 4] == 0)
+
+
+def test_distance_scorer_alone_and_bad_temperature() -> None:
+    w = DistanceScorer().attention(np.zeros((1, 2)), np.zeros((1, 2)), np.ones(1, bool))
+    assert w.shape == (1, 1) and float(w.sum()) == 0.0
+    for bad in (0.0, -1.0, float("nan"), True, "1"):
+        with pytest.raises(ValueError, match="temperature"):
+            DistanceScorer(bad)
+
+
+def test_distance_scorer_is_rotation_and_translation_invariant() -> None:
+    rng = np.random.default_rng(1)
+    pos = rng.normal(size=(2, 6, 2)) * 3
+    theta = 0.83
+    rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+    s = DistanceScorer(1.0)
+    a = s.attention(pos, pos, np.ones((2, 6), bool))
+    b = s.attention(pos @ rot.T + 5.0, pos, np.ones((2, 6), bool))
+    assert torch.allclose(a, b, atol=1e-5)
+
+
+def test_build_scorer_kinds_and_fingerprints() -> None:
+    assert SCORER_KINDS == ("trained", "random", "distance")
+    assert build_scorer("random", seed=3).source == {"kind": "random", "seed": 3}
+    assert scorer_fingerprint(build_scorer("random", seed=3)) == scorer_fingerprint(random_scorer(3))
+    assert scorer_fingerprint(build_scorer("random", seed=3)) != scorer_fingerprint(random_scorer(4))
+    d1, d2 = build_scorer("distance", temperature=1.0), build_scorer("distance", temperature=2.0)
+    assert d1.source == {"kind": "distance", "temperature": 1.0}
+    assert scorer_fingerprint(d1) != scorer_fingerprint(d2)
+    with pytest.raises(ValueError, match="scorer.kind"):
+        build_scorer("uniform")
+    with pytest.raises(ValueError, match="scorer.path"):
+        build_scorer("trained")
+    with pytest.raises(ValueError, match="scorer.seed"):
+        build_scorer("random", seed=-1)
+
+
+# ---------------------------------------------------------------- study cells
+
+@pytest.mark.parametrize("cell", sorted(CELLS))
+def test_each_study_cell_sets_recipe_fusion_and_scorer(cell: str) -> None:
+    recipe, fusion, kind = CELLS[cell]
+    cfg = compose_stage("stage2", [f"study={cell}", "data.fold=zara1"])
+    settings = settings_from_config(cfg)
+    assert (settings.recipe, settings.model.fusion, settings.scorer_kind) == (recipe, fusion, kind)
+    assert cfg.study_cell == cell
+    assert settings.train.epochs == (6 if recipe == "improved" else 30)
+    if fusion == "none":
+        assert settings.build_scorer() is None and settings.scorer_label is None
+    elif kind == "trained":
+        assert settings.scorer_label == "default"
+    else:
+        assert settings.scorer_label == kind and settings.build_scorer().source["kind"] == kind
+
+
+def test_bad_scorer_config_names_the_key() -> None:
+    from pipelines.config import ConfigError
+
+    for override, key in (("scorer.kind=uniform", "scorer.kind"), ("scorer.temperature=0", "scorer.temperature"),
+                          ("scorer.seed=-2", "scorer.seed")):
+        with pytest.raises(ConfigError, match=key):
+            settings_from_config(compose_stage("stage2", [override]))
+
+
+def test_finished_run_is_recognised_on_another_machine(tmp_path: Path) -> None:
+    """A sweep re-run from another checkout path, thread count or device skips what already landed;
+    a change of what the run computes is refused."""
+    from omegaconf import OmegaConf
+
+    full = compose_stage("stage2", ["study=improved_none", "data.fold=zara1"])
+    cfg = OmegaConf.masked_copy(full, [k for k in full if k != "hydra"])  # the job config a run sees
+    then = OmegaConf.to_container(cfg, resolve=True)
+    then["train"]["attention_cache_dir"] = "/elsewhere/.cache/attention"
+    then["train"]["num_threads"] = 4
+    then["train"]["progress_bar"] = False
+    (tmp_path / "metrics.json").write_text(json.dumps({"ade": 0.5, "config": then}))
+    assert finished_record(tmp_path, cfg)["ade"] == 0.5
+    then["train"]["lr"] = 0.5
+    (tmp_path / "metrics.json").write_text(json.dumps({"ade": 0.5, "config": then}))
+    from pipelines.config import ConfigError
+
+    with pytest.raises(ConfigError, match="another config"):
+        finished_record(tmp_path, cfg)
+
+
+# ---------------------------------------------------------------- paired statistics
+
+def test_paired_interval_matches_a_hand_worked_t_interval() -> None:
+    mean, lo, hi, p = paired_interval(np.array([1.0, 2.0, 3.0]))
+    # mean 2, sd 1, se 1/sqrt(3), t_{0.975, 2} = 4.302653
+    half = 4.302653 / math.sqrt(3)
+    assert mean == pytest.approx(2.0) and lo == pytest.approx(2 - half, abs=1e-5)
+    assert hi == pytest.approx(2 + half, abs=1e-5)
+    # t = 2 / (1/sqrt 3) = 3.4641 with 2 df: two-sided p = 0.07418
+    assert p == pytest.approx(0.07418, abs=1e-4)
+    one = paired_interval(np.array([0.3]))
+    assert one[0] == 0.3 and all(math.isnan(v) for v in one[1:])
+
+
+def _record(recipe, fold, fusion, scorer, seed, ade):
+    return {"model": "social_lstm", "recipe": recipe, "fold": fold, "fusion": fusion, "scorer": scorer,
+            "seed": seed, "ade": ade, "fde": 2 * ade, "ade_best_of_20": ade / 2, "fde_best_of_20": ade,
+            "ade_alone": ade + 0.01, "fde_alone": 2 * ade + 0.01, "col_pred": 0.05, "per_file": {},
+            "study_cell": f"{recipe}_{fusion}"}
+
+
+FOLDS = ["eth", "hotel", "univ", "zara1", "zara2"]
+
+
+def test_paired_differences_pair_by_fold_and_seed() -> None:
+    records = []
+    for k, fold in enumerate(FOLDS):
+        for seed in (0, 1, 2):
+            base = 0.4 + 0.1 * k + 0.01 * seed
+            records.append(_record("improved", fold, "none", None, seed, base))
+            records.append(_record("improved", fold, "embed", "default", seed, base * (0.9 + 0.01 * seed)))
+            records.append(_record("improved", fold, "embed", "random", seed, base))
+    records.append(_record("improved", "eth", "embed", "distance", 0, 0.5))  # no partner for "embed - distance"?
+    rows = study_rows(records)
+    assert list(rows.columns) == STUDY_COLUMNS
+    assert len(rows) == 46 and set(rows[rows.fusion == "none"].scorer) == {"default"}
+    diffs = paired_differences(rows).set_index(["comparison", "scope"])
+    allp = diffs.loc[("embed - none", "all")]
+    assert allp.n_pairs == 15
+    # per pair: 100 * (embed - none) / none = -10 + seed
+    assert allp.d_ade_pct == pytest.approx(-9.0)
+    ref = np.array([-10.0, -9.0, -8.0] * 5)
+    half = 2.144787 * ref.std(ddof=1) / math.sqrt(15)  # t_{0.975, 14}
+    assert allp.d_ade_pct_lo == pytest.approx(-9.0 - half, abs=1e-4)
+    eth = diffs.loc[("embed - none", "eth")]
+    assert eth.n_pairs == 3 and eth.d_ade == pytest.approx(np.mean([0.4 * -0.1, 0.41 * -0.09, 0.42 * -0.08]))
+    avg = diffs.loc[("embed - none", "AVG")]
+    assert avg.n_pairs == 3  # one pair per seed with all five folds
+    emb0 = np.mean([(0.4 + 0.1 * k) * 0.9 for k in range(5)])
+    none0 = np.mean([0.4 + 0.1 * k for k in range(5)])
+    emb1 = np.mean([(0.41 + 0.1 * k) * 0.91 for k in range(5)])
+    none1 = np.mean([0.41 + 0.1 * k for k in range(5)])
+    emb2 = np.mean([(0.42 + 0.1 * k) * 0.92 for k in range(5)])
+    none2 = np.mean([0.42 + 0.1 * k for k in range(5)])
+    assert avg.d_ade == pytest.approx(np.mean([emb0 - none0, emb1 - none1, emb2 - none2]))
+    assert ("embed - random scorer", "all") in diffs.index
+    dist = diffs.loc[("embed - distance", "all")]
+    assert dist.n_pairs == 1 and math.isnan(dist.d_ade_lo)
+
+
+def test_duplicate_runs_of_one_cell_are_refused() -> None:
+    records = [_record("improved", "eth", "none", None, 0, 0.5), _record("improved", "eth", "none", None, 0, 0.6)]
+    with pytest.raises(ValueError, match="two runs of the same study cell"):
+        study_rows(records)
+
+
+def test_scorer_labels() -> None:
+    assert scorer_label({"fusion": "none", "scorer": None}) == "default"
+    assert scorer_label({"fusion": "embed", "scorer": "/x/attention_rl/assets/scorer.pt"}) == "default"
+    assert scorer_label({"fusion": "embed", "scorer": "/x/scorer_rl600.pt"}) == "scorer_rl600"
+    assert scorer_label({"fusion": "embed", "scorer": "random"}) == "random"
+
+
+def test_report_writes_the_study_csv_table_and_plot(tmp_path: Path) -> None:
+    sweep = tmp_path / "runs"
+    for k, fold in enumerate(FOLDS):
+        for seed in (0, 1):
+            for fusion, scorer, factor in (("none", None, 1.0), ("embed", "default", 0.95), ("embed", "random", 1.0)):
+                run = sweep / f"{fusion}_{scorer}" / f"{fold}_{seed}"
+                run.mkdir(parents=True)
+                (run / "metrics.json").write_text(json.dumps(
+                    _record("improved", fold, fusion, scorer, seed, (0.4 + 0.1 * k + 0.01 * seed) * factor)))
+    csv = tmp_path / "attention_study.csv"
+    written = make_report(sweep, tmp_path / "report", csv)
+    table = pd.read_csv(csv)
+    assert list(table.columns) == STUDY_COLUMNS and len(table) == 30
+    assert written["plot_study_differences"].stat().st_size > 0
+    md = written["markdown"].read_text()
+    assert "embed - none" in md and "-5.0" in md and "Attention-Social-LSTM (embed) [improved, random scorer]" in md
+    dup = sweep / "again" / "eth_0"
+    dup.mkdir(parents=True)
+    (dup / "metrics.json").write_text(json.dumps(_record("improved", "eth", "none", None, 0, 0.3)))
+    with pytest.raises(ReportError, match="two runs of the same study cell"):
+        make_report(sweep, tmp_path / "report", csv)
+
+
+def test_a_control_checkpoint_rebuilds_its_scorer_and_checks_it() -> None:
+    """pipelines.evaluate on a control run's checkpoint needs no scorer file: the checkpoint says how to
+    rebuild it, and the fingerprint check still guards it."""
+    from predictor.api import ScorerMismatchError, scorer_for
+    from predictor.model import ModelConfig, SocialLSTM
+
+    model = SocialLSTM(ModelConfig(fusion="embed"))
+    for scorer in (build_scorer("distance", temperature=0.5), build_scorer("random", seed=2)):
+        ckpt = {"scorer_fingerprint": scorer_fingerprint(scorer), "scorer_source": scorer.source}
+        got = scorer_for(ckpt, model)
+        assert got.source == scorer.source and scorer_fingerprint(got) == scorer_fingerprint(scorer)
+        with pytest.raises(ScorerMismatchError):
+            scorer_for({"scorer_fingerprint": "0" * 64, "scorer_source": scorer.source}, model)
