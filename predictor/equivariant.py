@@ -349,10 +349,17 @@ def trajectory_samples(model: SocialLSTM, positions: Tensor, pairs: PairIndex, s
         r = local_rollout(model, positions, pairs, scorer, obs_len, pred_len, dt)
     finally:
         model.train(was)
-    N = r.predictions.shape[0]
-    z = torch.randn((n_samples, N, 1, 2, 1), generator=generator, dtype=r.covariances.dtype,
-                    device=r.covariances.device)
-    return r.predictions[None] + correlated_offsets(r.covariances, z)
+    return draw_trajectories(r.predictions, r.covariances, n_samples, generator)
+
+
+def draw_trajectories(predictions: Tensor, covariances: Tensor, n_samples: int,
+                      generator: torch.Generator | None) -> Tensor:
+    """(K, N, pred_len, 2): K correlated draws around a deterministic rollout's predictions (N, pred_len, 2)
+    from its step covariances (N, pred_len, 2, 2); evaluation reuses the rollout it scores instead of
+    running it again."""
+    z = torch.randn((n_samples, predictions.shape[0], 1, 2, 1), generator=generator, dtype=covariances.dtype,
+                    device=covariances.device)
+    return predictions[None] + correlated_offsets(covariances, z)
 
 
 def rollout_loss(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any, obs_len: int, pred_len: int,

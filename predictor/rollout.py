@@ -34,6 +34,7 @@ class RolloutResult:
     headings: Tensor | None  # (W, steps, P_max)
     features: list[Features] = field(default_factory=list)  # per step, if inspect=True
     gaussians: Gaussian2D | None = None  # (N, pred_len) world Gaussian of each step (the `improved` model)
+    covariances: Tensor | None = None  # (N, pred_len, 2, 2) their covariances, as computed (the `improved` model)
 
 
 @torch.no_grad()
@@ -64,7 +65,7 @@ def rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any 
             model.train(was_training)
         return RolloutResult(predictions=res.predictions, inputs=res.inputs, attention=res.attention,
                              velocities=res.velocities, headings=res.headings, features=res.features,
-                             gaussians=res.gaussians(model.config.rho_max))
+                             gaussians=res.gaussians(model.config.rho_max), covariances=res.covariances)
     try:
         obs = positions[:, :obs_len].detach().to(torch.float32).clone()
         N = obs.shape[0]

@@ -35,7 +35,7 @@ from tqdm.auto import tqdm
 
 from attention_rl.scorer import atomic_torch_save, checked_torch_load
 from predictor import metrics
-from predictor.equivariant import rollout_loss
+from predictor.equivariant import draw_trajectories, rollout_loss
 from predictor.model import ModelConfig, SocialLSTM, sequence_nll
 from predictor.attention_cache import WindowAttention, scorer_fingerprint, window_attention
 from predictor.batching import make_batch, size_sorted_batches
@@ -314,8 +314,21 @@ def predict(model: SocialLSTM, windows: Any, scorer: Any, batch_windows: int = 2
         b = make_batch(windows, ids)
         obs = b.positions[:, :obs_len].to(device)  # the future frames never leave this function
         pairs = b.pairs.to(device)
-        det[b.rows] = rollout(model, obs, pairs, scorer, obs_len, pred_len, dt).predictions.cpu().numpy()
-        if samples is not None:
+        res = rollout(model, obs, pairs, scorer, obs_len, pred_len, dt)
+        det[b.rows] = res.predictions.cpu().numpy()
+        if samples is not None and res.covariances is not None and model.config.sampling == "trajectory":
+            # the improved model's draws are offsets around this very rollout: no second rollout; drawn
+            # per sub-batch as below, so the random stream (and every sample) is the one it always was
+            start = 0
+            for sub in np.array_split(np.arange(len(ids)), max(1, math.ceil(len(ids) * tile / batch_windows))):
+                if sub.size == 0:
+                    continue
+                n_rows = int(sum(windows.window_start[w + 1] - windows.window_start[w] for w in ids[sub]))
+                rows = slice(start, start + n_rows)
+                s = draw_trajectories(res.predictions[rows], res.covariances[rows], n_samples, gen)
+                samples[:, b.rows[rows]] = s.cpu().numpy()
+                start += n_rows
+        elif samples is not None:
             # the sampled rollout tiles the batch n_samples times: split it to bound memory
             for sub in np.array_split(np.arange(len(ids)), max(1, math.ceil(len(ids) * tile / batch_windows))):
                 if sub.size == 0:

@@ -279,3 +279,28 @@ def test_trajectory_samples_are_one_rollout_plus_correlated_draws():
     one = rollout(model, b.positions, b.pairs, scorer, 8, 12, 0.4, sample=True,
                   generator=torch.Generator().manual_seed(0)).predictions
     assert torch.isfinite(one).all() and not torch.allclose(one, det.predictions)
+
+
+def test_evaluation_draws_around_the_rollout_it_scores_with_the_old_random_stream():
+    """predict() no longer runs a second rollout for best-of-N: its draws must be the ones the separate
+    sampled rollout per sub-batch gives (same generator stream, same rows), up to float round-off."""
+    import math as _math
+
+    from predictor.batching import size_sorted_batches
+    from predictor.rollout import sample_rollouts
+
+    ws = synthetic_windows([3, 5, 2, 4, 6, 3], seed=4)
+    model = improved_model("embed", seed=3)
+    scorer = random_scorer(2)
+    K, batch_windows = 5, 4  # small batches: several batches and sub-batches
+    det, samples = predict(model, ws, scorer, batch_windows=batch_windows, n_samples=K, seed=7)
+    gen = torch.Generator().manual_seed(7)
+    expected = np.zeros_like(samples)
+    for ids in size_sorted_batches(ws, batch_windows, 400_000):
+        for sub in np.array_split(np.arange(len(ids)), max(1, _math.ceil(len(ids) * K / batch_windows))):
+            if sub.size:
+                sb = make_batch(ws, ids[sub])
+                expected[:, sb.rows] = sample_rollouts(model, sb.positions[:, :8], sb.pairs, scorer, K, gen,
+                                                       8, 12, 0.4).numpy()
+    assert np.allclose(samples, expected, atol=1e-5)
+    assert not np.allclose(samples[0], samples[1])
