@@ -1,19 +1,25 @@
-"""Stage 2 speed: training cost per pedestrian-frame, seconds per epoch, rollout time.
+"""Stage 2 speed: training cost per pedestrian-frame, seconds per epoch, rollout time, evaluation time.
 
-``python -m bench.stage2 [--fold eth] [--batches 8] [--threads 2]``
+``python -m bench.stage2 [--fold eth] [--batches 24] [--threads 1] [--evaluate CHECKPOINT]``
 
-* training cost = forward + backward + RMSprop step of teacher forcing on whole-window batches of
-  the fold's train split, divided by the pedestrian-frames processed (median over the batches) (one pedestrian at one of the
-  T-1 = 19 LSTM steps of a window). The scorer's weights are precomputed as in training (cached
-  once per scorer and data set; their cost is printed separately, it is not per epoch).
+All figures are CPU seconds of this process (``time.process_time``), so that they say what the work costs
+also on a machine whose other core is busy (wall time would also count the waiting); the evaluation prints
+its wall time as well.
+
+* training cost = forward + backward + optimiser step on whole-window batches of the fold's train split,
+  divided by the pedestrian-frames processed (median over the batches; one pedestrian at one of the T-1 = 19
+  LSTM steps of a window), for each recipe as it trains: ``paper`` = teacher-forced NLL, the scorer's
+  weights precomputed (cached once per scorer and data set; their cost is printed separately, it is not
+  per epoch); ``improved`` = the free-running rollout loss, the scorer called at every predicted step.
+  Batches are random windows (training buckets them by size, so it pads less: an upper bound).
 * seconds per epoch = measured cost x the split's pedestrian-frames (an extrapolation from
   ``--batches`` random batches, labelled as such).
 * rollout = one deterministic 12-step rollout (observe 8) of a synthetic 50-pedestrian scene,
   scorer called at every step, for the network of each recipe (``improved`` runs the scene and its
   mirror image).
-* ``--evaluate CHECKPOINT``: the wall time of the whole evaluation of that checkpoint on
-  ``--evaluate-fold``'s test split (default UNIV, the largest) with best-of-20, as
-  ``pipelines.evaluate`` runs it (deterministic, alone and 20 sampled rollouts).
+* ``--evaluate CHECKPOINT``: the whole evaluation of that checkpoint on ``--evaluate-fold``'s test split
+  (default UNIV, the largest) with best-of-20, as ``pipelines.evaluate`` runs it (deterministic, alone,
+  and the 20 draws around the deterministic rollout).
 The reference Social-LSTM implementation spends 0.52 ms per pedestrian-frame; the target is <= 0.05 ms.
 """
 
@@ -36,34 +42,44 @@ REFERENCE_MS = 0.52
 TARGET_MS = 0.05
 
 
-def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed: int) -> tuple[float, float]:
-    """(ms per pedestrian-frame, one-off seconds of scorer precompute for the measured windows)."""
+def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed: int,
+               recipe: str = "paper") -> tuple[float, float]:
+    """(ms of CPU per pedestrian-frame, one-off seconds of scorer precompute for the measured windows) of
+    one training step as ``recipe`` trains: ``paper`` = teacher-forced NLL (weights precomputed),
+    ``improved`` = the free-running rollout loss (scorer at every predicted step, one copy, AdamW)."""
+    from predictor.equivariant import rollout_loss
+
     rng = np.random.default_rng(seed)
     ids = [rng.choice(len(ws), size=min(batch_windows, len(ws)), replace=False) for _ in range(n_batches + 1)]
     sub = ws.subset(np.concatenate(ids))
+    stepwise = recipe == "improved"
     t0 = time.perf_counter()
-    att = window_attention(scorer, sub) if fusion != "none" else None
+    att = window_attention(scorer, sub) if fusion != "none" and not stepwise else None
     pre = time.perf_counter() - t0
     torch.manual_seed(seed)
-    model = SocialLSTM(ModelConfig(fusion=fusion))
-    opt = torch.optim.RMSprop(model.parameters(), lr=0.003)
+    model = SocialLSTM(recipe_model_config(recipe, fusion))
+    opt = (torch.optim.AdamW(model.parameters(), lr=1e-3) if stepwise
+           else torch.optim.RMSprop(model.parameters(), lr=0.003))
     batches, start = [], 0
     for k in range(n_batches + 1):
         batches.append(make_batch(sub, np.arange(start, start + len(ids[k])), att))
         start += len(ids[k])
     per_batch = []
     for k, b in enumerate(batches):
-        t = time.perf_counter()
-        raw = model(b.positions, b.pairs, b.attention)
-        loss = sequence_nll(model, raw, b.positions)
+        t = time.process_time()  # CPU time: robust to other processes on a shared machine
+        if stepwise:
+            loss, _ = rollout_loss(model, b.positions, b.pairs, scorer if fusion != "none" else None, 8, 12, 0.4,
+                                   reflect_average=False)
+        else:
+            raw = model(b.positions, b.pairs, b.attention)
+            loss = sequence_nll(model, raw, b.positions)
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
         opt.step()
         if k > 0:  # first batch = warm-up
             frames = b.positions.shape[0] * (b.positions.shape[1] - 1)
-            per_batch.append(1000.0 * (time.perf_counter() - t) / frames)
-    # median over batches: robust to other processes' bursts on a shared machine
+            per_batch.append(1000.0 * (time.process_time() - t) / frames)
     return float(np.median(per_batch)), pre
 
 
@@ -92,10 +108,10 @@ def rollout_time(scorer, fusion: str, n_peds: int, repeats: int = 3, recipe: str
     pairs = PairIndex.from_sizes([n_peds])
     rollout(model, pos, pairs, scorer)  # warm-up
     best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
+    for _ in range(repeats):  # CPU time of this process: what the rollout costs, also on a busy machine
+        t = time.process_time()
         rollout(model, pos, pairs, scorer, obs_len=8, pred_len=12, dt=0.4)
-        best = min(best, time.perf_counter() - t)
+        best = min(best, time.process_time() - t)
     return best
 
 
@@ -119,18 +135,20 @@ def main(argv: list[str] | None = None) -> None:
     total_frames = ws.positions.shape[0] * (ws.positions.shape[1] - 1)
     print(f"fold {args.fold}: train split {len(ws)} windows, {ws.positions.shape[0]} trajectories, "
           f"{total_frames} pedestrian-frames per epoch; torch threads {torch.get_num_threads()}")
-    for fusion in ([] if args.skip_training else args.fusions.split(",")):
-        ms, pre = train_cost(ws, fusion, scorer, args.batch_windows, args.batches, seed=0)
+    for recipe, fusion in ([] if args.skip_training else
+                           [(r, f) for r in ("paper", "improved") for f in args.fusions.split(",")]):
+        ms, pre = train_cost(ws, fusion, scorer, args.batch_windows, args.batches, seed=0, recipe=recipe)
         epoch_s = ms * total_frames / 1000.0
         verdict = "OK" if ms <= TARGET_MS else "ABOVE TARGET"
-        print(f"[{fusion:8s}] training {ms:.4f} ms / pedestrian-frame (median; fwd+bwd+step; reference {REFERENCE_MS}, "
+        print(f"[{fusion:8s}] recipe {recipe}: training {ms:.4f} ms CPU / pedestrian-frame (median; fwd+bwd+step; "
+              f"reference {REFERENCE_MS}, "
               f"target <= {TARGET_MS}: {verdict}); epoch ~{epoch_s:.1f} s (extrapolated from {args.batches} "
               f"batches of {args.batch_windows} windows); scorer precompute {pre:.2f} s for "
               f"{(args.batches + 1) * args.batch_windows} windows (one-off, cached)")
     for recipe in ("paper", "improved"):
         for fusion in args.fusions.split(","):
             s = rollout_time(scorer, fusion, 50, recipe=recipe)
-            print(f"[{fusion:8s}] recipe {recipe}: 12-step rollout, 50-pedestrian scene: {1000 * s:.1f} ms")
+            print(f"[{fusion:8s}] recipe {recipe}: 12-step rollout, 50-pedestrian scene: {1000 * s:.1f} ms CPU")
     if args.evaluate:
         evaluation_time(args.evaluate, args.evaluate_fold)
 
@@ -145,11 +163,13 @@ def evaluation_time(checkpoint: str, fold: str) -> None:
     model, ckpt = load_checkpoint(checkpoint)
     scorer = scorer_for(ckpt, model)
     test = load_split(DataConfig(fold=fold), "test")
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     record = evaluation_record(model.eval(), test, scorer, n_samples=20, seed=0)
-    seconds = time.perf_counter() - t
+    seconds, cpu_seconds = time.perf_counter() - t, time.process_time() - cpu
+    # CPU time as well: on a machine whose other work competes for the cores it is the figure that
+    # says what the evaluation costs (wall time then also counts the waiting)
     print(f"evaluate {checkpoint} on {fold} ({len(test)} windows, {test.n_trajectories} trajectories, "
-          f"fusion={model.config.fusion}, best-of-20 and alone): {seconds:.1f} s "
+          f"fusion={model.config.fusion}, best-of-20 and alone): {seconds:.1f} s wall, {cpu_seconds:.1f} s CPU "
           f"(ADE {record['ade']:.3f}, best-of-20 {record['ade_best_of_20']:.3f})")
 
 
