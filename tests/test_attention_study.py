@@ -241,3 +241,22 @@ def test_a_control_checkpoint_rebuilds_its_scorer_and_checks_it() -> None:
         assert got.source == scorer.source and scorer_fingerprint(got) == scorer_fingerprint(scorer)
         with pytest.raises(ScorerMismatchError):
             scorer_for({"scorer_fingerprint": "0" * 64, "scorer_source": scorer.source}, model)
+
+
+def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_path: Path) -> None:
+    """results/attention_study.csv's (improved, zara1, embed, default, 0) row and pipelines.evaluate on the
+    shipped predictor/assets/zara1_embed.pt agree: the shipped model is the study's seed-0 model."""
+    import subprocess
+    import sys
+
+    repo = Path(__file__).resolve().parents[1]
+    table = pd.read_csv(repo / "results" / "attention_study.csv")
+    row = table[(table.recipe == "improved") & (table.fold == "zara1") & (table.fusion == "embed")
+                & (table.scorer == "default") & (table.seed == 0)]
+    assert len(row) == 1, "the study's seed-0 zara1 embed run has not landed in results/attention_study.csv"
+    subprocess.run([sys.executable, "-m", "pipelines.evaluate", "checkpoint=predictor/assets/zara1_embed.pt",
+                    "data=eth_ucy", "data.fold=zara1", f"hydra.run.dir={tmp_path}"], cwd=repo, check=True,
+                   capture_output=True)
+    record = json.loads((tmp_path / "metrics.json").read_text())
+    for key in STUDY_COLUMNS[5:]:
+        assert record[key] == pytest.approx(float(row.iloc[0][key]), abs=2e-6), key
