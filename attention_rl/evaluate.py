@@ -15,9 +15,10 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from attention_rl.imitation import EVAL_STREAM, discounted_return, env_time_step, episode_seed, step_discount
 from attention_rl.networks import ValueNetwork
+from attention_rl.obs import ego_v_pref
 from attention_rl.rl import greedy_action
+from attention_rl.rl_common import EVAL_STREAM, discounted_return, env_time_step, episode_seed, step_discount
 
 # a policy maps (env, observation) to a discrete action (int) or an ego velocity (2,)
 Policy = Callable[[Any, Mapping[str, np.ndarray]], "int | np.ndarray"]
@@ -65,7 +66,7 @@ def run_episode(env: Any, policy: Policy, seed: int, gamma: float) -> dict[str, 
         min_sep = min(min_sep, float(info.get("min_separation", np.inf)))
         event = str(info.get("event", "running"))
     dt = env_time_step(env)
-    disc = step_discount(gamma, dt, float(obs["ego"][7]))
+    disc = step_discount(gamma, dt, ego_v_pref(obs))
     return {"seed": int(seed), "event": event, "steps": len(rewards), "time": len(rewards) * dt,
             "discounted_reward": discounted_return(np.asarray(rewards), disc),
             "discomfort_steps": discomfort, "min_separation": min_sep}

@@ -18,7 +18,19 @@ from torch import nn
 from attention_rl.features import FeatureSpec
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
-from attention_rl.obs import observation_features
+from attention_rl.obs import ego_v_pref, observation_features
+from attention_rl.rl_common import (  # noqa: F401 (also re-exported: their old home)
+    DEMO_STREAM,
+    DISTILL_STREAM,
+    EVAL_STREAM,
+    RL_STREAM,
+    discounted_return,
+    discounted_returns,
+    env_time_step,
+    episode_seed,
+    make_optimizer,
+    step_discount,
+)
 
 
 @dataclass
@@ -27,7 +39,7 @@ class ImitationConfig:
 
     episodes: int = 3000
     epochs: int = 50
-    lr: float = 0.001  # Adam at 0.01 (the issue's number) collapses the attention MLP: see pipelines/stage1_rl.attention_spread
+    lr: float = 0.001  # Adam at 0.01 (the issue's number) collapses the attention MLP: see attention_rl.training.attention_spread
     optimizer: str = "adam"  # "adam" or "sgd" (CrowdNav uses SGD with momentum)
     momentum: float = 0.9  # SGD only
     batch_size: int = 100
@@ -65,35 +77,6 @@ class Episode:
         return len(self.rewards)
 
 
-def env_time_step(env: Any) -> float:
-    """The env's dt (CrowdEnv.config.time_step), also through gymnasium wrappers."""
-    base = getattr(env, "unwrapped", env)
-    return float(base.config.time_step)
-
-
-def step_discount(gamma: float, time_step: float, v_pref: float) -> float:
-    """CrowdNav's per-step discount gamma ** (dt * v_pref): discounting per meter walked at v_pref."""
-    return float(gamma ** (time_step * v_pref))
-
-
-def discounted_returns(rewards: np.ndarray, discount: float) -> np.ndarray:
-    """value_t = sum_{k >= t} discount ** (k - t) * r_k, vectorised (a reverse cumulative sum)."""
-    r = np.asarray(rewards, np.float64)
-    T = r.shape[0]
-    if T == 0:
-        return np.zeros(0, np.float64)
-    k = np.arange(T)
-    lag = k[None, :] - k[:, None]  # (t, k): k - t
-    powers = np.where(lag >= 0, float(discount) ** np.maximum(lag, 0), 0.0)
-    return powers @ r
-
-
-def discounted_return(rewards: np.ndarray, discount: float) -> float:
-    """Episode's cumulative discounted reward from t = 0 (CrowdNav's evaluation metric)."""
-    r = np.asarray(rewards, np.float64)
-    return float(np.sum(r * float(discount) ** np.arange(r.shape[0])))
-
-
 def demonstration_episode(env: Any, seed: int | None, random_action_prob: float = 0.0) -> Episode:
     """One episode in which the ego walks by ORCA (env.demonstrator_velocity via env.step_velocity),
     except for steps that take a random discrete action with probability ``random_action_prob``."""
@@ -113,18 +96,7 @@ def demonstration_episode(env: Any, seed: int | None, random_action_prob: float 
         events.append(str(info.get("event", "running")))
         discomfort.append(bool(info.get("discomfort", False)))
     return Episode(observations, np.asarray(rewards, np.float32), events, np.asarray(discomfort, bool),
-                   bool(terminated), bool(truncated), env_time_step(env), float(observations[0]["ego"][7]))
-
-
-def episode_seed(base_seed: int, index: int, stream: int = 0) -> int:
-    """Independent env seed per (run seed, stream, episode) so resumed runs replay the same scenes."""
-    return int(np.random.SeedSequence([int(base_seed), int(stream), int(index)]).generate_state(1)[0])
-
-
-DEMO_STREAM = 1  # seed streams: demonstrations, RL episodes, evaluation never share scenes
-RL_STREAM = 2
-EVAL_STREAM = 3
-DISTILL_STREAM = 4  # states whose look-ahead values warm-start SB3 DQN's Q head
+                   bool(terminated), bool(truncated), env_time_step(env), ego_v_pref(observations[0]))
 
 
 def collect_demonstrations(env: Any, episodes: int, memory: ReplayMemory, gamma: float, seed: int = 0,
@@ -144,16 +116,6 @@ def collect_demonstrations(env: Any, episodes: int, memory: ReplayMemory, gamma:
     n = max(episodes, 1)
     return {"demo_episodes": float(episodes), "demo_steps": float(steps),
             **{f"demo_{k}_rate": v / n for k, v in counts.items()}}
-
-
-def make_optimizer(params, name: str, lr: float, momentum: float = 0.9) -> torch.optim.Optimizer:
-    """Adam or SGD with momentum; ``foreach`` (one kernel over all parameter tensors) is ~3x faster
-    than the per-tensor default on CPU for these small networks."""
-    if name == "adam":
-        return torch.optim.Adam(params, lr=lr, foreach=True)
-    if name == "sgd":
-        return torch.optim.SGD(params, lr=lr, momentum=momentum, foreach=True)
-    raise ValueError(f"optimizer must be 'adam' or 'sgd', got {name!r}")
 
 
 def value_loss(net: ValueNetwork, obs: Mapping[str, torch.Tensor], targets: torch.Tensor,

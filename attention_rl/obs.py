@@ -22,8 +22,22 @@ from attention_rl.features import (
     maps_from_sums,
 )
 
+# Layout of CrowdEnv's observation vectors, named once for every reader in attention_rl (crowdenv.env
+# writes them; it cannot import this module, so tests/test_env.py checks that the two agree).
 EGO_DIM = 9  # [px, py, vx, vy, radius, gx, gy, v_pref, theta]
 HUMAN_DIM = 5  # [px, py, vx, vy, radius]
+POS = slice(0, 2)  # ego and humans: position (m, world frame)
+VEL = slice(2, 4)  # ego and humans: velocity (m/s)
+RADIUS = 4  # ego and humans: radius (m)
+EGO_GOAL = slice(5, 7)  # ego only: goal position (m)
+EGO_V_PREF = 7  # ego only: preferred speed (m/s)
+EGO_THETA = 8  # ego only: heading (rad)
+PERSON = slice(0, HUMAN_DIM)  # the part of the ego vector laid out like a human's
+
+
+def ego_v_pref(obs: Mapping[str, Tensor | np.ndarray]) -> float:
+    """The ego's preferred speed in one observation (it sets CrowdNav's per-step discount)."""
+    return float(obs["ego"][EGO_V_PREF])
 
 
 def _tensor(x: Tensor | np.ndarray, device: torch.device | None) -> Tensor:
@@ -60,14 +74,14 @@ def observation_features(obs: Mapping[str, Tensor | np.ndarray], spec: FeatureSp
     if drop_absent:
         keep = present_h.reshape(-1, present_h.shape[-1]).any(dim=0).nonzero().squeeze(-1)
         humans, present_h = humans.index_select(-2, keep), present_h.index_select(-1, keep)
-    people = torch.cat((ego[..., None, :HUMAN_DIM], humans), dim=-2)  # (..., P, 5), ego first
+    people = torch.cat((ego[..., None, PERSON], humans), dim=-2)  # (..., P, 5), ego first
     P = people.shape[-2]
     present = torch.cat((torch.ones_like(present_h[..., :1]), present_h), dim=-1)
-    headings = torch.cat((ego[..., None, 8], torch.zeros_like(humans[..., 0])), dim=-1)
+    headings = torch.cat((ego[..., None, EGO_THETA], torch.zeros_like(humans[..., 0])), dim=-1)
     # only the target's (the ego's) goal is read: broadcast it instead of building padded rows
-    goals = ego[..., None, 5:7].expand(*ego.shape[:-1], P, 2)
-    v_pref = ego[..., None, 7].expand(*ego.shape[:-1], P)
-    return frame_features(people[..., 0:2], people[..., 2:4], people[..., 4], present, headings=headings,
+    goals = ego[..., None, EGO_GOAL].expand(*ego.shape[:-1], P, 2)
+    v_pref = ego[..., None, EGO_V_PREF].expand(*ego.shape[:-1], P)
+    return frame_features(people[..., POS], people[..., VEL], people[..., RADIUS], present, headings=headings,
                           goals=goals, v_pref=v_pref, spec=spec,
                           targets=torch.zeros(1, dtype=torch.long, device=people.device))
 
@@ -93,8 +107,8 @@ def shared_humans_features(ego: Tensor | np.ndarray, humans: Tensor | np.ndarray
         raise ValueError(f"mask of {present.shape[0]} humans != humans {tuple(hum.shape)}")
     hum = hum[present]  # (n, 5) present humans, original order
     A, n, nc = e.shape[0], hum.shape[0], spec.cell_count
-    p_e, v_e, r_e, theta = e[:, 0:2], e[:, 2:4], e[:, 4], e[:, 8]
-    p_h, v_h, r_h = hum[:, 0:2], hum[:, 2:4], hum[:, 4]
+    p_e, v_e, r_e, theta = e[:, POS], e[:, VEL], e[:, RADIUS], e[:, EGO_THETA]
+    p_h, v_h, r_h = hum[:, POS], hum[:, VEL], hum[:, RADIUS]
     frames_e, speed_e = _frame_axes(v_e, theta, spec.speed_eps)  # (A, 2, 2), (A,)
     frames_h, _ = _frame_axes(v_h, torch.zeros_like(r_h), spec.speed_eps)  # (n, 2, 2)
 
@@ -117,7 +131,7 @@ def shared_humans_features(ego: Tensor | np.ndarray, humans: Tensor | np.ndarray
     entry = torch.cat((torch.ones_like(both[..., 1, :1]), both[..., 1, :]), dim=-1)  # (A, n, 3)
     maps = maps_from_sums(base[None] + entry[..., :, None] * onehot[..., None, :], spec)  # (A, n, map_dim)
 
-    goal = torch.nan_to_num(goal_features(p_e, v_e, e[:, 5:7], e[:, 7]))
+    goal = torch.nan_to_num(goal_features(p_e, v_e, e[:, EGO_GOAL], e[:, EGO_V_PREF]))
     self_feats = torch.stack((speed_e, r_e), dim=-1)
     return Features(self_feats[:, None], pair[:, None], maps[:, None],
                     torch.ones((A, 1, n), dtype=torch.bool), goal[:, None])

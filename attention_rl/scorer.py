@@ -14,10 +14,7 @@ from __future__ import annotations
 
 import math
 import os
-import pickle
 import subprocess
-import tempfile
-import zipfile
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -25,6 +22,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from attention_rl.artifacts import atomic_torch_save, check_header, checked_torch_load  # noqa: F401 (re-exported)
 from attention_rl.features import FeatureSpec, frame_features
 from attention_rl.networks import AttentionScorer, ValueNetwork
 
@@ -67,54 +65,6 @@ def plain(value: Any) -> Any:
 
         return plain(dataclasses.asdict(value))
     return str(value)
-
-
-def atomic_torch_save(obj: Any, path: str | os.PathLike) -> None:
-    """torch.save to a temporary file in the same folder, then os.replace: never a half-written file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        torch.save(obj, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def checked_torch_load(path: str | os.PathLike, error: type[Exception] = ValueError, what: str = "file",
-                       map_location: str | torch.device = "cpu") -> Any:
-    """``torch.load(weights_only=True)`` of a file written by :func:`atomic_torch_save`, every failure
-    raised as ``error`` naming the path and the problem.
-
-    A torch file is a zip archive whose members carry CRC-32 checksums that torch itself does not
-    verify, so a flipped byte in a tensor would load silently; they are checked here first (one read
-    of the file). weights_only loading refuses any pickle that would build objects other than
-    tensors and plain containers, so a file carrying code is refused and the code never runs."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{what} not found: {path}")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            bad_member = archive.testzip()
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, NotImplementedError) as exc:
-        # NotImplementedError: a flipped byte in the zip directory's flags or compression method
-        raise error(f"{path}: not a complete {what} (truncated, or not written by torch.save): {exc}") from exc
-    if bad_member is not None:
-        raise error(f"{path}: corrupt {what}: checksum mismatch in archive member {bad_member!r}")
-    try:
-        return torch.load(path, map_location=map_location, weights_only=True)
-    except pickle.UnpicklingError as exc:
-        lines = [ln for ln in str(exc).splitlines() if ln.strip()]
-        # torch's message: advice first, then the offending global ("Unsupported global ..."), then a link
-        first = next((ln for ln in lines if "global" in ln.lower()), lines[0] if lines else "")
-        raise error(f"{path}: refused: the {what} carries objects other than tensors and plain containers "
-                    f"(weights_only loading runs no code): {first}") from exc
-    except (RuntimeError, EOFError, zipfile.BadZipFile, ValueError, OSError, AttributeError, TypeError,
-            KeyError, IndexError) as exc:
-        raise error(f"{path}: unreadable {what}: {exc}") from exc
 
 
 def export_scorer(value_network: ValueNetwork | AttentionScorer, path: str | os.PathLike,
@@ -241,15 +191,8 @@ def load_scorer(path: str | os.PathLike, expected_spec: FeatureSpec | None = Non
                 map_location: str | torch.device = "cpu") -> FrozenScorer:
     """Read a scorer file (weights_only: no code runs) and check its format and feature spec."""
     path = Path(path)
-    payload = checked_torch_load(path, ScorerFormatError, "scorer file", map_location)
-    if not isinstance(payload, dict):
-        raise ScorerFormatError(f"{path}: expected a dict, found {type(payload).__name__}")
-    missing = [k for k in _KEYS if k not in payload]
-    if missing:
-        raise ScorerFormatError(f"{path}: missing fields {missing}")
-    if payload["format_version"] != FORMAT_VERSION:
-        raise ScorerFormatError(f"{path}: format_version differs: file has {payload['format_version']!r}, "
-                                f"expected {FORMAT_VERSION}")
+    payload = check_header(checked_torch_load(path, ScorerFormatError, "scorer file", map_location), path,
+                           ScorerFormatError, FORMAT_VERSION, _KEYS)
     file_spec = payload["feature_spec"]
     if not isinstance(file_spec, dict):
         raise ScorerFormatError(f"{path}: feature_spec is not a dict")
