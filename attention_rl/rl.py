@@ -13,10 +13,8 @@ from __future__ import annotations
 import copy
 import dataclasses
 import os
-import random
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,7 +23,18 @@ from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.utils import LinearSchedule, set_random_seed
 from torch import nn
 
-from attention_rl.imitation import (
+from attention_rl.artifacts import (
+    ResumeError,
+    numpy_global_state,
+    python_state,
+    set_numpy_global_state,
+    set_python_state,
+)
+from attention_rl.features import Features, FeatureSpec
+from attention_rl.memory import ReplayMemory
+from attention_rl.networks import ValueNetwork
+from attention_rl.obs import ego_v_pref, observation_features, shared_humans_features
+from attention_rl.rl_common import (
     RL_STREAM,
     discounted_return,
     env_time_step,
@@ -33,18 +42,11 @@ from attention_rl.imitation import (
     make_optimizer,
     step_discount,
 )
-from attention_rl.memory import ReplayMemory
-from attention_rl.networks import ValueNetwork
-from attention_rl.features import Features, FeatureSpec
-from attention_rl.obs import observation_features, shared_humans_features
-from attention_rl.scorer import atomic_torch_save, checked_torch_load, plain
+from attention_rl.scorer import plain
 
 
-RL_CHECKPOINT_VERSION = 1  # the pipeline's rl.pt carries the same field and value
-
-
-class RLCheckpointError(ValueError):
-    """An RL checkpoint that cannot be resumed; the message names the file and the field."""
+# Stage 1's RL checkpoints are written and checked by attention_rl.training; the old name of its error:
+RLCheckpointError = ResumeError
 
 
 class RLDivergedError(FloatingPointError):
@@ -135,7 +137,7 @@ def lookahead_q(env: Any, net: ValueNetwork, obs: dict[str, np.ndarray], gamma: 
     """(A,) one-step look-ahead values r + discount * V(s') of every action, one forward pass."""
     base = getattr(env, "unwrapped", env)
     next_obs, rewards, terminated = base.lookahead()
-    disc = step_discount(gamma, env_time_step(env), float(obs["ego"][7]))
+    disc = step_discount(gamma, env_time_step(env), ego_v_pref(obs))
     return decision_values(net, next_obs, rewards, terminated, disc, mask_terminal)
 
 
@@ -150,7 +152,10 @@ def greedy_action(env: Any, net: ValueNetwork, obs: dict[str, np.ndarray], gamma
 
 
 class RLTrainer:
-    """Epsilon-greedy episodes, replay, TD regression, target network; checkpoint/resume."""
+    """Epsilon-greedy episodes, replay, TD regression, target network; its state for checkpoints.
+
+    The loop around it (validation, best-network selection, checkpoints, resume) is
+    :func:`attention_rl.training.rl_phase`."""
 
     def __init__(self, env: Any, net: ValueNetwork, config: RLConfig, memory: ReplayMemory | None = None,
                  logger: Logger | None = None) -> None:
@@ -206,7 +211,7 @@ class RLTrainer:
             rewards.append(float(reward))
             event = str(info.get("event", "running"))
             discomfort_steps += int(bool(info.get("discomfort", False)))
-        disc = step_discount(self.config.gamma, env_time_step(self.env), float(observations[0]["ego"][7]))
+        disc = step_discount(self.config.gamma, env_time_step(self.env), ego_v_pref(observations[0]))
         r = np.asarray(rewards, np.float32)
         self.memory.push_episode(observations, r, self.episode_end_is_terminal(terminated, truncated), disc)
         return {"event": event, "steps": len(rewards), "time": len(rewards) * env_time_step(self.env),
@@ -257,7 +262,7 @@ class RLTrainer:
             values, _ = self.net(self.memory.features_batch(idx))
             loss = nn.functional.mse_loss(values[..., 0], target)
             if not torch.isfinite(loss):
-                raise RLDivergedError(f"non-finite TD loss {float(loss)} at RL episode {self.episode + 1}; the "
+                raise RLDivergedError(f"non-finite TD loss {float(loss.detach())} at RL episode {self.episode + 1}; the "
                                       f"network was not updated with it (last checkpoint kept)")
             self.optimizer.zero_grad()
             loss.backward()
@@ -304,43 +309,23 @@ class RLTrainer:
                            float(np.mean([h["seconds_act"] + h["seconds_optimize"] for h in recent])))
         self.logger.dump(self.episode)
 
-    def train(self, episodes: int | None = None, checkpoint_path: str | os.PathLike | None = None
-              ) -> list[dict[str, Any]]:
-        """Train until ``self.episode`` reaches ``episodes`` (default config.episodes): resumable."""
-        end = self.config.episodes if episodes is None else episodes
-        every = self.config.checkpoint_every_episodes
-        while self.episode < end:
-            self.train_episode()
-            if checkpoint_path is not None and every and self.episode % every == 0:
-                self.checkpoint(checkpoint_path)
-        if checkpoint_path is not None:
-            self.checkpoint(checkpoint_path)
-        return self.history
-
     # -- checkpoints ------------------------------------------------------------------------
 
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue exactly: tensors, dicts, lists, numbers, strings only."""
         return {
-            "format_version": RL_CHECKPOINT_VERSION,
-            "feature_spec": self.net.spec.to_dict(),
             "config": plain(dataclasses.asdict(self.config)),
-            "net_sizes": plain(self.net.sizes()),
             "net": self.net.state_dict(),
             "target_net": self.target_net.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "episode": self.episode,
             "rng": {"numpy_trainer": plain(self.rng.bit_generator.state),
-                    "numpy_global": plain(_np_global_state()),
-                    "python": plain(random.getstate()),
+                    "numpy_global": numpy_global_state("name", "cached"),
+                    "python": python_state(),
                     "torch": torch.get_rng_state()},
             "memory": self.memory.state_dict(),
             "history": plain(self.history),
         }
-
-    def checkpoint(self, path: str | os.PathLike) -> None:
-        """Written atomically (temporary file + os.replace): a crash never leaves half a checkpoint."""
-        atomic_torch_save(self.state_dict(), path)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.net.load_state_dict(state["net"])
@@ -348,83 +333,9 @@ class RLTrainer:
         self.optimizer.load_state_dict(state["optimizer"])
         self.episode = int(state["episode"])
         self.rng.bit_generator.state = dict(state["rng"]["numpy_trainer"])
-        np.random.set_state(_np_tuple(state["rng"]["numpy_global"]))
-        random.setstate(_py_tuple(state["rng"]["python"]))
+        set_numpy_global_state(state["rng"]["numpy_global"])
+        set_python_state(state["rng"]["python"])
         torch.set_rng_state(state["rng"]["torch"])
         self.memory.load_state_dict(state["memory"])
         self._td_stamp[:] = 0
         self.history = list(state["history"])
-
-    def resume(self, path: str | os.PathLike) -> None:
-        """Load a checkpoint written by :meth:`checkpoint` (weights_only: no code runs); a file of
-        another format, feature contract or network refuses to load, naming the field."""
-        state = checked_torch_load(Path(path), RLCheckpointError, "RL checkpoint")
-        if not isinstance(state, dict):
-            raise RLCheckpointError(f"{path}: not an RL checkpoint (a {type(state).__name__}, not a dict)")
-        checks = {"format_version": RL_CHECKPOINT_VERSION, "feature_spec": self.net.spec.to_dict(),
-                  "net_sizes": plain(self.net.sizes())}
-        for field_name, expected in checks.items():
-            if field_name not in state:
-                raise RLCheckpointError(f"{path}: RL checkpoint has no {field_name!r} field")
-            if plain(state[field_name]) != expected:
-                raise RLCheckpointError(f"{path}: RL checkpoint {field_name} is {state[field_name]!r}, this "
-                                        f"trainer needs {expected!r}")
-        missing = [key for key in ("net", "target_net", "optimizer", "episode", "rng", "memory", "history")
-                   if key not in state]
-        if missing:
-            raise RLCheckpointError(f"{path}: RL checkpoint lacks {missing}")
-        self.load_state_dict(state)
-
-
-def _np_global_state() -> dict:
-    name, keys, pos, has_gauss, cached = np.random.get_state()
-    return {"name": name, "keys": torch.from_numpy(np.asarray(keys, np.int64)), "pos": int(pos),
-            "has_gauss": int(has_gauss), "cached": float(cached)}
-
-
-def _np_tuple(d: dict) -> tuple:
-    return (d["name"], d["keys"].numpy().astype(np.uint32), d["pos"], d["has_gauss"], d["cached"])
-
-
-def _py_tuple(state: Any) -> tuple:
-    return (state[0], tuple(state[1]), state[2])
-
-
-def measure_decision_ms(env: Any, net: ValueNetwork, gamma: float = 0.9, repeats: int = 200,
-                        seed: int = 0, steps: int = 8) -> dict[str, float]:
-    """Milliseconds of one greedy decision (median and 90th percentile): the env's look-ahead, the
-    features, the network forward, and all of it (the number that must stay <= 2 ms for 81
-    actions, 5 humans). Measured ``steps`` steps into an episode (so everyone moves).
-
-    Also the process CPU time of a decision (``decision_cpu_ms``): on a machine shared with other
-    jobs the wall time includes waiting for a core, the CPU time does not."""
-    obs, _ = env.reset(seed=seed)
-    for _ in range(steps):
-        obs, *_ = env.step(int(env.action_space.n) - 1)
-    net.eval()
-    base = getattr(env, "unwrapped", env)
-    disc = step_discount(gamma, env_time_step(env), float(obs["ego"][7]))
-    parts: dict[str, list[float]] = {"lookahead": [], "features": [], "network": [], "decision": [],
-                                     "decision_cpu": []}
-    for _ in range(repeats):
-        c0 = time.process_time()
-        t0 = time.perf_counter()
-        next_obs, rewards, terminated = base.lookahead()
-        t1 = time.perf_counter()
-        with torch.inference_mode():
-            features = lookahead_features(next_obs, net.spec)
-            t2 = time.perf_counter()
-            values, _ = net(features)
-        v = np.where(np.asarray(terminated, bool), 0.0, values[..., 0].numpy().astype(np.float64))
-        int(np.argmax(np.asarray(rewards, np.float64) + disc * v))
-        t3 = time.perf_counter()
-        parts["decision_cpu"].append(time.process_time() - c0)
-        parts["lookahead"].append(t1 - t0)
-        parts["features"].append(t2 - t1)
-        parts["network"].append(t3 - t2)
-        parts["decision"].append(t3 - t0)
-    out = {f"{k}_ms": float(np.median(v) * 1e3) for k, v in parts.items()}
-    out.update({f"{k}_p90_ms": float(np.percentile(v, 90) * 1e3) for k, v in parts.items()})
-    out["actions"] = float(len(rewards))
-    out["humans"] = float(np.asarray(next_obs["mask"])[0].sum())
-    return out

@@ -24,10 +24,12 @@ import numpy as np
 import torch
 
 from attention_rl.evaluate import EvalConfig, eval_seeds, greedy_policy, orca_policy, run_episodes
-from attention_rl.imitation import ImitationConfig, collect_demonstrations, imitation_epoch, make_optimizer
+from attention_rl.imitation import ImitationConfig, collect_demonstrations, imitation_epoch
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
-from attention_rl.rl import RLConfig, RLTrainer, measure_decision_ms
+from attention_rl.rl import RLConfig, RLTrainer
+from attention_rl.rl_common import make_optimizer
+from bench.decision import measure_decision_ms
 from crowdenv.env import CrowdEnv
 
 DECISION_FLOOR_MS = 2.0

@@ -24,7 +24,7 @@ from typing import Any, Callable, NoReturn, TypeVar
 from hydra.errors import CompactHydraException
 from omegaconf.errors import GrammarParseError, InterpolationResolutionError
 
-from attention_rl.rl import RLCheckpointError
+from attention_rl.artifacts import ResumeError
 from attention_rl.scorer import ScorerFormatError
 from pipelines.config import UserError
 from predictor.api import ScorerMismatchError
@@ -38,9 +38,9 @@ EXIT_USER_ERROR = 2
 
 
 USER_ERRORS: tuple[type[BaseException], ...] = (
-    UserError, DataFileError,  # UserError: ConfigError, ResumeError, ReportError, ...
+    UserError, DataFileError,  # UserError: ConfigError, ReportError, ...
     CheckpointError, ScorerFormatError,
-    ScorerMismatchError, RLCheckpointError,
+    ScorerMismatchError, ResumeError,  # ResumeError: a stage 1 checkpoint (attention_rl.training)
     FileNotFoundError, NotADirectoryError, IsADirectoryError, PermissionError,  # they name the path
     CompactHydraException,  # Hydra's composition: unknown key, config group option, override syntax
     InterpolationResolutionError, GrammarParseError,  # a ${...} in an override that does not resolve

@@ -8,14 +8,17 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import random
 from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from attention_rl.scorer import code_revision  # noqa: F401  (one implementation, re-exported for pipelines)
+from attention_rl import artifacts
+# one implementation each, re-exported for pipelines: ResumeError is raised by attention_rl.training
+# (stage 1 resume checks) and answered by pipelines.cli like every user error
+from attention_rl.artifacts import ResumeError  # noqa: F401
+from attention_rl.scorer import code_revision  # noqa: F401
 
 T = TypeVar("T")
 
@@ -85,19 +88,12 @@ def require_range(values: dict[str, Any], prefix: str, low: float, high: float, 
             raise ConfigError(f"{prefix}.{key} must be in {interval}, got {value!r}")
 
 
-class ResumeError(UserError):
-    """A checkpoint that a resumed run cannot continue from; the message names the file and the field."""
-
-
 def seed_everything(seed: int) -> None:
-    """One seed drives Python, numpy and torch (the environment and action space take it at reset)."""
-    import torch
-
+    """One seed drives Python, numpy and torch (the environment and action space take it at reset);
+    a bad seed is a config error."""
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ConfigError(f"seed must be a non-negative int, got {seed!r}")
-    random.seed(seed)
-    np.random.seed(seed)
-    torch.manual_seed(seed)
+    artifacts.seed_everything(seed)
 
 
 def set_threads(num_threads: int | None) -> None:

@@ -1,6 +1,7 @@
 """RL with one-step look-ahead: decisions, targets, schedule, checkpoints, determinism; evaluation; DQN."""
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -15,10 +16,11 @@ from attention_rl.rl import (
     epsilon_at,
     greedy_action,
     lookahead_q,
-    measure_decision_ms,
+    make_logger,
     td_targets,
 )
-from crowdenv.env import CrowdEnv
+from attention_rl.training import RunClock, Stage1Settings, rl_phase
+from crowdenv.env import CrowdEnv, EnvConfig
 
 SMALL = dict(mlp1_dims=(32, 32), mlp2_dims=(32, 16), attention_dims=(32, 1), mlp3_dims=(32, 1))
 
@@ -37,6 +39,22 @@ def tiny_config(**kw):
 def make_trainer(seed_net=0, **kw):
     torch.manual_seed(seed_net)
     return RLTrainer(make_env(), ValueNetwork(**SMALL), tiny_config(**kw))
+
+
+def tiny_settings(resume=False, **kw):
+    """Stage 1 settings of a tiny SARL run (validation every episode on one episode)."""
+    return Stage1Settings(seed=7, resume=resume, env=EnvConfig(human_num=2, max_humans=3, time_limit=5.0),
+                          spec=ValueNetwork(**SMALL).spec, network={k: list(v) for k, v in SMALL.items()},
+                          algo="sarl", imitation=ImitationConfig(), rl=tiny_config(**kw), dqn=None, eval_every=1,
+                          val_episodes=1, test_episodes=1, attention_gif=False, plots=False)
+
+
+def run_rl(run_dir, seed_net=0, resume=False, logger=None, **kw):
+    """The one RL loop (attention_rl.training.rl_phase) in ``run_dir``; returns (trainer, validations)."""
+    settings = tiny_settings(resume, **kw)
+    torch.manual_seed(seed_net)
+    return rl_phase(settings, make_env(), make_env(), ValueNetwork(**SMALL), None, run_dir, run_dir / "checkpoints",
+                    logger or make_logger(None), RunClock())
 
 
 def test_epsilon_schedule():
@@ -98,18 +116,16 @@ def test_memory_ring_buffer_keeps_newest():
 
 
 def test_tiny_rl_run_shapes_and_logging(tmp_path):
-    from attention_rl.rl import make_logger
-
-    torch.manual_seed(0)
-    env = make_env()
-    trainer = RLTrainer(env, ValueNetwork(**SMALL), tiny_config(), logger=make_logger(tmp_path, ("csv",)))
-    hist = trainer.train()
-    assert trainer.episode == 2 and len(hist) == 2
+    trainer, validations = run_rl(tmp_path, logger=make_logger(tmp_path / "logs", ("csv",)))
+    hist = trainer.history
+    assert trainer.episode == 2 and len(hist) == 2 and [v["episode"] for v in validations] == [1, 2]
     assert all(h["event"] in ("success", "collision", "timeout") for h in hist)
     assert len(trainer.memory) == sum(h["steps"] for h in hist)
     assert np.isfinite(hist[-1]["loss"])
     trainer.logger.close()
-    assert (tmp_path / "progress.csv").read_text().count("\n") >= 2
+    assert (tmp_path / "logs" / "progress.csv").read_text().count("\n") >= 2
+    assert {p.name for p in (tmp_path / "checkpoints").iterdir()} >= {"rl.pt", "best_net.pt"}
+    assert (tmp_path / "metrics.csv").read_text().count("\n") == 3  # header + 2 episodes
 
 
 def strip_timing(history):
@@ -120,35 +136,32 @@ def params(net):
     return torch.cat([p.detach().flatten() for p in net.parameters()])
 
 
-def test_same_seed_same_run():
-    a, b = make_trainer(), make_trainer()
-    ha, hb = a.train(), b.train()
-    assert [h["event"] for h in ha] == [h["event"] for h in hb]
-    assert [h["loss"] for h in ha] == [h["loss"] for h in hb]
+def test_same_seed_same_run(tmp_path):
+    (a, va), (b, vb) = run_rl(tmp_path / "a"), run_rl(tmp_path / "b")
+    assert [h["event"] for h in a.history] == [h["event"] for h in b.history]
+    assert [h["loss"] for h in a.history] == [h["loss"] for h in b.history]
+    pd.testing.assert_frame_equal(pd.DataFrame(va), pd.DataFrame(vb))
     assert torch.equal(params(a.net), params(b.net))
 
 
 def test_checkpoint_resume_gives_same_state_and_continuation(tmp_path):
-    path = tmp_path / "ckpt" / "rl.pt"
-    a = make_trainer(episodes=3, target_update_episodes=2)
-    a.train(episodes=2)
-    a.checkpoint(path)
+    """A run cut after 2 of 3 episodes and resumed ends where the uncut run ends."""
+    a, va = run_rl(tmp_path / "a", episodes=3, target_update_episodes=2)
+    run_rl(tmp_path / "b", episodes=2, target_update_episodes=2)
+    path = tmp_path / "b" / "checkpoints" / "rl.pt"
     assert path.exists() and not list(path.parent.glob("*.tmp"))
-    torch.load(path, weights_only=True)  # only safe types inside
+    assert torch.load(path, weights_only=True)["episode"] == 2  # only safe types inside
 
-    b = make_trainer(seed_net=123, episodes=3, target_update_episodes=2)  # different init, overwritten
-    b.resume(path)
-    assert b.episode == 2
+    # different init, overwritten by the checkpoint
+    b, vb = run_rl(tmp_path / "b", seed_net=123, resume=True, episodes=3, target_update_episodes=2)
+    assert b.episode == 3
     assert torch.equal(params(a.net), params(b.net))
     assert torch.equal(params(a.target_net), params(b.target_net))
     assert len(a.memory) == len(b.memory)
     assert np.array_equal(a.memory.data["ego"], b.memory.data["ego"])
     assert a.rng.bit_generator.state == b.rng.bit_generator.state
-    # both continue identically (RNG, optimizer momentum, memory all restored)
-    a.train()
-    b.train()
     assert strip_timing(a.history) == strip_timing(b.history)
-    assert torch.equal(params(a.net), params(b.net))
+    pd.testing.assert_frame_equal(pd.DataFrame(va), pd.DataFrame(vb))
 
 
 def test_imitation_memory_carries_into_rl():
@@ -158,11 +171,13 @@ def test_imitation_memory_carries_into_rl():
     res = run_imitation(env, net, ImitationConfig(episodes=2, epochs=1, batch_size=16), capacity=300)
     trainer = RLTrainer(env, net, tiny_config(capacity=1000), memory=res.memory)
     assert trainer.memory.capacity == 1000 and len(trainer.memory) == len(res.memory)
-    trainer.train(episodes=1)
+    trainer.train_episode()
     assert len(trainer.memory) > len(res.memory)
 
 
 def test_decision_time_is_measured():
+    from bench.decision import measure_decision_ms
+
     torch.manual_seed(0)
     out = measure_decision_ms(CrowdEnv(human_num=5), ValueNetwork(), repeats=10)
     assert out["actions"] == 81 and out["decision_ms"] > 0
@@ -252,7 +267,8 @@ def test_stored_features_and_cached_td_targets_match_recomputation():
     """Minibatches gather features stored at push time and TD targets cached per target update:
     the same numbers as featurising the raw observations and running td_targets per batch."""
     trainer = make_trainer(capacity=300)
-    trainer.train(episodes=2)  # a few episodes (the ring wraps: 300 slots)
+    for _ in range(2):  # a few episodes (the ring wraps: 300 slots)
+        trainer.train_episode()
     mem = trainer.memory
     idx = np.arange(len(mem))
     b = mem.batch(idx)

@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 
 from _rel import compose, examples, tiny_windows
 from attention_rl.features import FeatureSpec
+from attention_rl import training
 from attention_rl.networks import ValueNetwork
-from attention_rl.rl import RLConfig, RLTrainer
-from attention_rl.scorer import FORMAT_VERSION, ScorerFormatError, atomic_torch_save, export_scorer, load_scorer
-from crowdenv.env import CrowdEnv
+from attention_rl.rl import RLTrainer, make_logger
+from attention_rl.scorer import FORMAT_VERSION, ScorerFormatError, export_scorer, load_scorer
 from pipelines import stage1_rl
 from pipelines.config import ResumeError
 from predictor.model import ModelConfig
@@ -211,36 +211,44 @@ def test_checkpoint_pickled_without_torch_zip_is_refused(tmp_path):
 # ----------------------------------------------------------------------------------------------
 # stage 1 checkpoints (RLTrainer state, as the pipeline writes and resumes it)
 # ----------------------------------------------------------------------------------------------
-STAGE1_TINY = ["preset=quick", "env.human_num=2", "env.max_humans=3", "env.time_limit=3.0",
+STAGE1_TINY = ["preset=quick", "env.human_num=2", "env.max_humans=3", "env.time_limit=3.0", "eval.val_episodes=1",
                "algo.rl.capacity=400", "algo.rl.batch_size=8", "algo.rl.batches_per_episode=1",
                "network.mlp1_dims=[16,16]", "network.mlp2_dims=[16,8]", "network.attention_dims=[16,1]",
                "network.mlp3_dims=[16,1]"]
 
 
+def tiny_settings(*overrides: str):
+    return stage1_rl.settings_from_config(compose("stage1", STAGE1_TINY + list(overrides)))
+
+
+def run_rl_phase(settings, run_dir: Path, net=None):
+    """Stage 1's RL loop on its own (no imitation) in ``run_dir``."""
+    env, eval_env = training.make_env(settings), training.make_env(settings)
+    return training.rl_phase(settings, env, eval_env, net or training.make_network(settings), None, run_dir,
+                             run_dir / "checkpoints", make_logger(None), training.RunClock())
+
+
 @pytest.fixture(scope="module")
 def stage1_checkpoint(tmp_path_factory):
-    settings = stage1_rl.settings_from_config(compose("stage1", STAGE1_TINY))
+    """rl.pt as the loop writes it after one episode."""
+    settings = tiny_settings("algo.rl.episodes=1")
     torch.manual_seed(0)
-    net = stage1_rl.make_network(settings)
-    trainer = RLTrainer(stage1_rl.make_env(settings), net, settings.rl)
-    trainer.train_episode()
-    path = tmp_path_factory.mktemp("stage1") / "rl.pt"
-    atomic_torch_save(trainer.state_dict() | stage1_rl.checkpoint_header(settings, net) | {"validations": []},
-                      path)
-    return settings, path
+    run_dir = tmp_path_factory.mktemp("stage1")
+    run_rl_phase(settings, run_dir)
+    return settings, run_dir / "checkpoints" / "rl.pt"
 
 
-RL_KEYS = ("net", "target_net", "optimizer", "episode", "rng", "memory", "history")
+RL_KEYS = training.RL_STATE_KEYS
 
 
 def resume_state(settings, path):
-    return stage1_rl.load_resume_state(path, settings, stage1_rl.make_network(settings), RL_KEYS)
+    return training.load_resume_state(path, settings, training.make_network(settings), RL_KEYS)
 
 
 def test_stage1_checkpoint_round_trip(stage1_checkpoint):
     settings, path = stage1_checkpoint
     state = resume_state(settings, path)
-    trainer = RLTrainer(stage1_rl.make_env(settings), stage1_rl.make_network(settings), settings.rl)
+    trainer = RLTrainer(training.make_env(settings), training.make_network(settings), settings.rl)
     trainer.load_state_dict(state)
     assert trainer.episode == 1 and len(trainer.history) == 1
 
@@ -281,9 +289,9 @@ def test_stage1_checkpoint_whose_memory_does_not_fit(stage1_checkpoint, tmp_path
     state["memory"]["capacity"] = 999
     torch.save(state, tmp_path / "rl.pt")
     checked = resume_state(settings, tmp_path / "rl.pt")
-    trainer = RLTrainer(stage1_rl.make_env(settings), stage1_rl.make_network(settings), settings.rl)
+    trainer = RLTrainer(training.make_env(settings), training.make_network(settings), settings.rl)
     with pytest.raises(ResumeError, match="cannot restore the RL trainer.*capacity 999"):
-        stage1_rl.restore(tmp_path / "rl.pt", "the RL trainer", lambda: trainer.load_state_dict(checked))
+        training.restore(tmp_path / "rl.pt", "the RL trainer", lambda: trainer.load_state_dict(checked))
 
 
 def test_stage1_checkpoint_carrying_code_is_refused(stage1_checkpoint, tmp_path):
@@ -295,48 +303,48 @@ def test_stage1_checkpoint_carrying_code_is_refused(stage1_checkpoint, tmp_path)
     assert_refused_code(lambda p: resume_state(settings, p), tmp_path / "evil.pt", marker, ResumeError)
 
 
-def _direct_trainer(tmp_path):
-    env = CrowdEnv(human_num=2, max_humans=3, time_limit=3.0)
-    torch.manual_seed(0)
-    trainer = RLTrainer(env, ValueNetwork(**SMALL), RLConfig(episodes=1, batches_per_episode=1, batch_size=8,
-                                                            capacity=400))
-    trainer.train_episode()
-    trainer.checkpoint(tmp_path / "rl.pt")
-    return trainer
+def resumed_run_dir(tmp_path: Path, stage1_checkpoint, edit) -> Path:
+    """A run folder whose rl.pt is the fixture's checkpoint after ``edit(raw bytes) -> bytes``."""
+    _, path = stage1_checkpoint
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "rl.pt").write_bytes(edit(path.read_bytes()))
+    return tmp_path
 
 
-def test_rltrainer_resume_names_a_truncated_file(tmp_path):
-    trainer = _direct_trainer(tmp_path)
-    (tmp_path / "cut.pt").write_bytes((tmp_path / "rl.pt").read_bytes()[:1000])
-    with pytest.raises(ValueError, match="cut.pt"):
-        trainer.resume(tmp_path / "cut.pt")
+def resave(change):
+    def edit(raw: bytes) -> bytes:
+        import io
+
+        state = torch.load(io.BytesIO(raw), weights_only=True)
+        change(state)
+        out = io.BytesIO()
+        torch.save(state, out)
+        return out.getvalue()
+    return edit
 
 
-def test_rltrainer_resume_refuses_another_format_version(tmp_path):
-    trainer = _direct_trainer(tmp_path)
-    state = torch.load(tmp_path / "rl.pt", weights_only=True)
-    state["format_version"] = 99
-    torch.save(state, tmp_path / "v99.pt")
-    with pytest.raises(ValueError, match="format_version"):
-        trainer.resume(tmp_path / "v99.pt")
+@pytest.mark.parametrize("edit, words", [
+    (lambda raw: raw[:1000], "not a complete stage 1 checkpoint"),
+    (resave(lambda s: s.update(format_version=99)), "format_version differs: file has 99"),
+    (resave(lambda s: s.update(history=[CarriesCode(Path("/nonexistent/ran"))])), "carries objects other than"),
+])
+def test_resumed_rl_loop_refuses_a_broken_checkpoint(tmp_path, stage1_checkpoint, edit, words):
+    """The loop's own resume path (rl_phase with resume=true) refuses the file before restoring anything."""
+    run_dir = resumed_run_dir(tmp_path, stage1_checkpoint, edit)
+    with pytest.raises(ResumeError) as info:
+        run_rl_phase(tiny_settings("algo.rl.episodes=2", "resume=true"), run_dir)
+    assert str(run_dir / "checkpoints" / "rl.pt") in str(info.value) and words in str(info.value), str(info.value)
 
 
-def test_rltrainer_resume_refuses_code(tmp_path):
-    """weights_only=True already protects RLTrainer.resume from code (message is torch's own)."""
-    trainer = _direct_trainer(tmp_path)
-    state = torch.load(tmp_path / "rl.pt", weights_only=True)
-    marker = tmp_path / "ran"
-    state["history"] = [CarriesCode(marker)]
-    torch.save(state, tmp_path / "evil.pt")
-    with pytest.raises(ValueError, match="carries objects other than tensors"):
-        trainer.resume(tmp_path / "evil.pt")
-    assert not marker.exists()
+def test_resumed_rl_loop_with_other_network_sizes_names_the_field(tmp_path, stage1_checkpoint):
+    run_dir = resumed_run_dir(tmp_path, stage1_checkpoint, lambda raw: raw)
+    settings = tiny_settings("algo.rl.episodes=2", "resume=true", "network.mlp3_dims=[32,1]")
+    with pytest.raises(ResumeError, match="net_sizes.mlp3_dims differs"):
+        run_rl_phase(settings, run_dir)
 
 
-def test_rltrainer_resume_with_other_network_sizes_names_the_tensor(tmp_path):
-    _direct_trainer(tmp_path)
-    other = RLTrainer(CrowdEnv(human_num=2, max_humans=3, time_limit=3.0),
-                      ValueNetwork(**(SMALL | {"mlp3_dims": (32, 1)})),
-                      RLConfig(episodes=1, batch_size=8, capacity=400))
-    with pytest.raises(ValueError, match="net_sizes"):
-        other.resume(tmp_path / "rl.pt")
+def test_resumed_rl_loop_continues_from_the_checkpoint(tmp_path, stage1_checkpoint):
+    run_dir = resumed_run_dir(tmp_path, stage1_checkpoint, lambda raw: raw)
+    trainer, validations = run_rl_phase(tiny_settings("algo.rl.episodes=2", "resume=true"), run_dir)
+    assert trainer.episode == 2 and [h["episode"] for h in trainer.history] == [1.0, 2.0]
+    assert [v["episode"] for v in validations] == [1.0, 2.0]

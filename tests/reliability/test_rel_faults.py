@@ -23,9 +23,9 @@ import predictor.train as train_mod
 from _rel import examples, tiny_windows
 from attention_rl.features import FeatureSpec
 from attention_rl.networks import ValueNetwork
-from attention_rl.rl import RLConfig, RLTrainer
-from attention_rl.scorer import atomic_torch_save, export_scorer, load_scorer
-from crowdenv.env import CrowdEnv
+from attention_rl.artifacts import atomic_torch_save
+from attention_rl.rl import RLTrainer
+from attention_rl.scorer import export_scorer, load_scorer
 from predictor.model import ModelConfig, PairIndex, SocialLSTM, gaussian_from_raw
 from predictor.train import TrainConfig, TrainingDivergedError, load_checkpoint, train
 
@@ -90,21 +90,31 @@ def test_scorer_export_failing_mid_write_keeps_the_previous_scorer(tmp_path, mon
 
 
 def test_rl_checkpoint_failing_mid_write_keeps_the_previous_one(tmp_path, monkeypatch):
-    torch.manual_seed(0)
-    trainer = RLTrainer(CrowdEnv(human_num=2, max_humans=3, time_limit=3.0), ValueNetwork(**SMALL),
-                        RLConfig(episodes=2, batches_per_episode=1, batch_size=8, capacity=400))
-    trainer.train_episode()
-    trainer.checkpoint(tmp_path / "rl.pt")
-    trainer.train_episode()
+    """The RL loop's checkpoint write fails half-way (resumed run, episode 2): rl.pt stays episode 1's."""
+    from _rel import compose
+    from attention_rl import training
+    from attention_rl.rl import make_logger
+    from pipelines import stage1_rl
+
+    def run(*overrides):
+        settings = stage1_rl.settings_from_config(compose("stage1", [
+            "preset=quick", "env.human_num=2", "env.max_humans=3", "env.time_limit=3.0", "algo.rl.capacity=400",
+            "algo.rl.batch_size=8", "algo.rl.batches_per_episode=1", "eval.val_episodes=1", *overrides]))
+        torch.manual_seed(0)
+        return training.rl_phase(settings, training.make_env(settings), training.make_env(settings),
+                                 training.make_network(settings), None, tmp_path, tmp_path / "checkpoints",
+                                 make_logger(None), training.RunClock())
+
+    run("algo.rl.episodes=1")
     failing_save(monkeypatch)
     with pytest.raises(InjectedFailure):
-        trainer.checkpoint(tmp_path / "rl.pt")
+        run("algo.rl.episodes=2", "resume=true")
     monkeypatch.undo()
-    restored = RLTrainer(CrowdEnv(human_num=2, max_humans=3, time_limit=3.0), ValueNetwork(**SMALL),
-                         RLConfig(episodes=2, batches_per_episode=1, batch_size=8, capacity=400))
-    restored.resume(tmp_path / "rl.pt")
-    assert restored.episode == 1 and [h["episode"] for h in restored.history] == [1.0]
-    no_temporaries(tmp_path)
+    state = torch.load(tmp_path / "checkpoints" / "rl.pt", weights_only=True)
+    assert state["episode"] == 1 and [h["episode"] for h in state["history"]] == [1.0]
+    no_temporaries(tmp_path / "checkpoints")
+    trainer, _ = run("algo.rl.episodes=2", "resume=true")
+    assert [h["episode"] for h in trainer.history] == [1.0, 2.0]
 
 
 def tiny_train_config(run_dir: Path, epochs: int) -> TrainConfig:
@@ -235,30 +245,34 @@ def test_model_output_is_a_valid_gaussian_far_from_the_origin(scale, seed):
 
 
 def test_stage1_rl_divergence_stops_before_the_checkpoint(tmp_path, monkeypatch):
-    """A NaN TD loss stops stage 1's RL phase; rl.pt keeps the last good episode."""
+    """A NaN TD loss stops stage 1's RL loop (RLDivergedError, raised before the optimizer steps);
+    rl.pt keeps the last good episode."""
     from _rel import compose
-    from attention_rl.rl import make_logger
+    from attention_rl import training
+    from attention_rl.rl import RLDivergedError, make_logger
     from pipelines import stage1_rl
 
     settings = stage1_rl.settings_from_config(compose("stage1", [
         "preset=quick", "env.human_num=2", "env.max_humans=3", "env.time_limit=3.0", "algo.rl.episodes=4",
         "algo.rl.capacity=400", "algo.rl.batch_size=8", "algo.rl.batches_per_episode=1",
         "algo.rl.checkpoint_every_episodes=1", "eval.every_episodes=100", "eval.val_episodes=1"]))
-    real = RLTrainer.optimize
+    real = RLTrainer.refresh_td_targets
     calls = [0]
 
-    def optimize(self, batches=None):
+    def refresh_td_targets(self):
         calls[0] += 1
-        loss = real(self, batches)
-        return float("nan") if calls[0] >= 3 else loss
+        refreshed = real(self)
+        if calls[0] >= 3:  # a NaN TD target from episode 3 on: the loss turns non-finite
+            self._td_target.fill_(float("nan"))
+        return refreshed
 
-    monkeypatch.setattr(RLTrainer, "optimize", optimize)
+    monkeypatch.setattr(RLTrainer, "refresh_td_targets", refresh_td_targets)
     torch.manual_seed(0)
-    net = stage1_rl.make_network(settings)
+    net = training.make_network(settings)
     ckpt_dir = tmp_path / "checkpoints"
-    with pytest.raises(TrainingDivergedError, match="non-finite TD loss nan at RL episode 3"):
-        stage1_rl.rl_phase(settings, stage1_rl.make_env(settings), stage1_rl.make_env(settings), net, None,
-                           tmp_path, ckpt_dir, make_logger(None), stage1_rl.RunClock())
+    with pytest.raises(RLDivergedError, match="non-finite TD loss nan at RL episode 3.*last good checkpoint: .*rl.pt"):
+        training.rl_phase(settings, training.make_env(settings), training.make_env(settings), net, None,
+                          tmp_path, ckpt_dir, make_logger(None), training.RunClock())
     state = torch.load(ckpt_dir / "rl.pt", weights_only=True)
     assert state["episode"] == 2 and state["elapsed_seconds"] > 0
     assert all(torch.isfinite(v).all() for v in state["net"].values())

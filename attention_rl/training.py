@@ -1,0 +1,361 @@
+"""Stage 1's one training loop: imitation, then SARL RL (or SB3 DQN), checkpointed and resumable.
+
+:func:`train_stage1` is what ``pipelines.stage1_rl`` calls with validated :class:`Stage1Settings`:
+
+* imitation of ORCA, checkpointed as one unit (``checkpoints/imitation.pt``);
+* SARL RL (:func:`rl_phase`): episodes in chunks between validations on their own seeds, the best
+  validated network kept (``best_net.pt``, model selection never sees the test seeds), a checkpoint
+  every few episodes (``rl.pt``, ``metrics.csv``, ``validation.csv``), and a stop before a diverged
+  network (:class:`~attention_rl.rl.RLDivergedError`) reaches a checkpoint;
+* or SB3 DQN (:func:`attention_rl.sb3_dqn.dqn_phase`).
+
+With ``resume`` each phase continues from its checkpoint after checking, field by field, that the
+file belongs to this run (format, feature contract, network sizes, seed). Test evaluation, the
+exported scorer and the plots are the caller's outputs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+import torch
+from stable_baselines3.common.logger import Logger
+from tqdm.auto import tqdm
+
+from attention_rl.artifacts import (
+    ResumeError,
+    atomic_torch_save,
+    atomic_write,
+    check_header,
+    check_same_fields,
+    checked_torch_load,
+    seed_everything,
+)
+from attention_rl.evaluate import EvalConfig, eval_seeds, evaluate, greedy_policy
+from attention_rl.features import FeatureSpec
+from attention_rl.imitation import ImitationConfig, run_imitation
+from attention_rl.memory import ReplayMemory
+from attention_rl.networks import ValueNetwork
+from attention_rl.rl import RLConfig, RLDivergedError, RLTrainer, epsilon_at, make_logger
+from crowdenv.env import CrowdEnv, EnvConfig
+
+log = logging.getLogger("stage1")
+
+# Validation seeds come from another base seed than the test seeds so the two sets never overlap.
+VALIDATION_SEED_OFFSET = 100_000
+# Version of stage 1's checkpoints (imitation.pt, rl.pt): a resumed run refuses any other.
+RESUME_FORMAT_VERSION = 1
+
+
+@dataclasses.dataclass
+class Stage1Settings:
+    """Everything stage 1 needs, validated before any work starts (pipelines.stage1_rl builds it)."""
+
+    seed: int
+    resume: bool
+    env: EnvConfig
+    spec: FeatureSpec
+    network: dict[str, list[int]]
+    algo: str
+    imitation: ImitationConfig
+    rl: RLConfig | None
+    dqn: Any
+    eval_every: int
+    val_episodes: int
+    test_episodes: int
+    attention_gif: bool
+    plots: bool
+    num_threads: int = 1
+    select_best: bool = True
+    dqn_checkpoint_every_steps: int = 10_000
+
+    @property
+    def gamma(self) -> float:
+        """The discount of the phase after imitation (what tests and decisions use)."""
+        return self.rl.gamma if self.rl is not None else self.dqn.gamma
+
+
+@dataclasses.dataclass
+class RunClock:
+    """Wall time of one run across resumes: the seconds earlier processes had checkpointed plus this
+    process's own. Work done after a process's last checkpoint is redone on resume, so it is not counted."""
+
+    before: float = 0.0
+    started: float = dataclasses.field(default_factory=time.perf_counter)
+    resumed: bool = False
+
+    def elapsed(self) -> float:
+        return self.before + time.perf_counter() - self.started
+
+    def this_process(self) -> float:
+        return time.perf_counter() - self.started
+
+    def continue_from(self, state: dict[str, Any]) -> None:
+        """Checkpoints written before this field existed carry no time: this run then counts from zero."""
+        self.before = float(state.get("elapsed_seconds", 0.0))
+        self.resumed = True
+
+
+def schedule_of(settings: Stage1Settings) -> dict[str, int]:
+    """How much training a run had: the report keeps runs of different schedules apart."""
+    schedule = {"imitation_episodes": settings.imitation.episodes, "imitation_epochs": settings.imitation.epochs}
+    if settings.rl is not None:
+        return schedule | {"rl_episodes": settings.rl.episodes}
+    return schedule | {"dqn_timesteps": settings.dqn.total_timesteps}
+
+
+def make_env(settings: Stage1Settings, render: bool = False) -> CrowdEnv:
+    return CrowdEnv(dataclasses.replace(settings.env), render_mode="rgb_array" if render else None)
+
+
+def make_network(settings: Stage1Settings) -> ValueNetwork:
+    return ValueNetwork(settings.spec, **settings.network)
+
+
+# ------------------------------------------------------------------------------------------------
+# checkpoints a resumed run continues from: validated before anything is restored
+# ------------------------------------------------------------------------------------------------
+def checkpoint_header(settings: Stage1Settings, net: ValueNetwork) -> dict[str, Any]:
+    """What a resumed run must agree with: format, feature contract, network sizes, seed."""
+    return {"format_version": RESUME_FORMAT_VERSION, "feature_spec": settings.spec.to_dict(),
+            "net_sizes": net.sizes(), "seed": settings.seed}
+
+
+def load_resume_state(path: Path, settings: Stage1Settings, net: ValueNetwork, keys: tuple[str, ...]
+                      ) -> dict[str, Any]:
+    """Read a checkpoint of stage 1 and refuse, naming the field, one this run cannot continue."""
+    header = checkpoint_header(settings, net)
+    state = check_header(checked_torch_load(path, ResumeError, "stage 1 checkpoint"), path, ResumeError,
+                         RESUME_FORMAT_VERSION, (*header, *keys),
+                         f" (not a checkpoint of this pipeline's format {RESUME_FORMAT_VERSION})")
+    for field in ("feature_spec", "net_sizes"):
+        check_same_fields(path, ResumeError, field, state[field], header[field])
+    if state["seed"] != settings.seed:
+        raise ResumeError(f"{path}: seed differs: file has {state['seed']!r}, this run has {settings.seed!r}")
+    return state
+
+
+def restore(path: Path, what: str, apply: Callable[[], Any]) -> None:
+    """Run ``apply`` (load_state_dict calls); a mismatch it meets is reported against ``path``."""
+    try:
+        apply()
+    except (RuntimeError, KeyError, ValueError, TypeError, IndexError) as exc:
+        raise ResumeError(f"{path}: cannot restore {what}: {exc}") from exc
+
+
+# ------------------------------------------------------------------------------------------------
+# imitation (checkpointed as one unit: demonstrations are cheap to redo, but we keep them anyway)
+# ------------------------------------------------------------------------------------------------
+def imitation_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, ckpt_dir: Path,
+                    logger: Logger, clock: RunClock) -> tuple[ReplayMemory, dict[str, Any]]:
+    path = ckpt_dir / "imitation.pt"
+    capacity = settings.rl.capacity if settings.rl else 100_000
+    if settings.resume and path.exists():
+        state = load_resume_state(path, settings, net, ("net", "memory", "summary"))
+        memory = ReplayMemory(capacity, settings.env.max_humans)
+        restore(path, "the network and replay memory",
+                lambda: (net.load_state_dict(state["net"]), memory.load_state_dict(state["memory"])))
+        clock.continue_from(state)
+        log.info("resume: imitation restored from %s", path)
+        return memory, dict(state["summary"])
+    log.info("imitation: %d ORCA demonstrations, %d epochs", settings.imitation.episodes, settings.imitation.epochs)
+    result = run_imitation(env, net, settings.imitation, logger=logger, capacity=capacity)
+    summary = {"epoch_losses": [float(x) for x in result.epoch_losses],
+               "demo_stats": {k: float(v) for k, v in result.demo_stats.items()},
+               "seconds_collect": result.seconds_collect, "seconds_train": result.seconds_train}
+    atomic_torch_save({**checkpoint_header(settings, net), "net": net.state_dict(),
+                       "memory": result.memory.state_dict(), "summary": summary,
+                       "elapsed_seconds": clock.elapsed()}, path)
+    log.info("imitation done: final loss %.5f, demos %s", result.epoch_losses[-1], summary["demo_stats"])
+    return result.memory, summary
+
+
+# ------------------------------------------------------------------------------------------------
+# RL (SARL): episodes in chunks between validations; checkpoint every few episodes
+# ------------------------------------------------------------------------------------------------
+RL_STATE_KEYS = ("net", "target_net", "optimizer", "episode", "rng", "memory", "history")
+
+
+def validation_seeds_config(settings: Stage1Settings) -> EvalConfig:
+    return EvalConfig(episodes=settings.val_episodes, seed=settings.seed + VALIDATION_SEED_OFFSET,
+                      gamma=settings.rl.gamma if settings.rl else settings.imitation.gamma)
+
+
+def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: ValueNetwork,
+             memory: ReplayMemory | None, run_dir: Path, ckpt_dir: Path, logger: Logger, clock: RunClock
+             ) -> tuple[RLTrainer, list[dict[str, Any]]]:
+    """Train (or continue training) SARL to ``settings.rl.episodes``; returns the trainer and the
+    validation records. A non-finite TD loss raises RLDivergedError with rl.pt still the last good one."""
+    cfg = settings.rl
+    trainer = RLTrainer(env, net, cfg, memory=memory, logger=logger)
+    rl_ckpt = ckpt_dir / "rl.pt"
+    validation_path = run_dir / "validation.csv"
+    validations: list[dict[str, Any]] = []
+    if settings.resume and rl_ckpt.exists():
+        state = load_resume_state(rl_ckpt, settings, net, RL_STATE_KEYS)
+        restore(rl_ckpt, "the RL trainer", lambda: trainer.load_state_dict(state))
+        validations = list(state.get("validations", []))
+        clock.continue_from(state)
+        log.info("resume: RL continues at episode %d of %d", trainer.episode, cfg.episodes)
+    else:
+        trainer.update_target()  # the target starts from the imitation network
+
+    def save() -> None:
+        state = trainer.state_dict() | checkpoint_header(settings, net)
+        state["validations"] = validations
+        state["elapsed_seconds"] = clock.elapsed()
+        atomic_torch_save(state, rl_ckpt)
+        write_history(trainer.history, run_dir / "metrics.csv")
+        write_history(validations, validation_path)
+
+    every_ckpt = max(1, cfg.checkpoint_every_episodes or settings.eval_every)
+    progress = tqdm(total=cfg.episodes, initial=trainer.episode, desc="RL episodes", unit="ep",
+                    mininterval=2.0, dynamic_ncols=True)
+    while trainer.episode < cfg.episodes:
+        try:
+            row = trainer.train_episode()
+        except RLDivergedError as exc:
+            # optimize() stopped before the diverged step: rl.pt is still the last good checkpoint
+            raise RLDivergedError(f"{exc}; last good checkpoint: "
+                                  f"{rl_ckpt if rl_ckpt.exists() else '(none yet)'}") from exc
+        progress.update(1)
+        progress.set_postfix(event=row["event"], eps=f"{row['epsilon']:.2f}", loss=f"{row['loss']:.4f}",
+                             refresh=False)
+        if trainer.episode % settings.eval_every == 0 or trainer.episode == cfg.episodes:
+            validate(settings, eval_env, net, trainer, validations, ckpt_dir, logger)
+            save()
+        elif trainer.episode % every_ckpt == 0:
+            save()
+    progress.close()
+    save()
+    return trainer, validations
+
+
+def validate(settings: Stage1Settings, eval_env: CrowdEnv, net: ValueNetwork, trainer: RLTrainer,
+             validations: list[dict[str, Any]], ckpt_dir: Path, logger: Logger) -> dict[str, Any]:
+    """Greedy episodes on the validation seeds; the record is appended to ``validations`` and the
+    network is kept as ``best_net.pt`` when it beats every earlier record."""
+    cfg = settings.rl
+    summary = evaluate(eval_env, {"sarl_greedy": greedy_policy(net, cfg.gamma)},
+                       eval_seeds(validation_seeds_config(settings)), cfg.gamma)
+    record = {"episode": trainer.episode, "epsilon": epsilon_at(cfg, trainer.episode - 1),
+              **summary.loc["sarl_greedy"].to_dict()}
+    validations.append({k: float(v) for k, v in record.items()})
+    if is_better(record, validations[:-1]):
+        # model selection on the validation seeds (never the test seeds): value-based RL is
+        # known to oscillate, so the best validated network is the one tested and exported
+        atomic_torch_save({"episode": trainer.episode, "net": net.state_dict(), "validation": record},
+                          ckpt_dir / "best_net.pt")
+    log.info("validation at episode %d: success %.3f collision %.3f time %.2f s",
+             trainer.episode, record["success_rate"], record["collision_rate"], record["mean_time_to_goal"])
+    for key in ("success_rate", "collision_rate", "mean_time_to_goal", "mean_discounted_reward"):
+        logger.record(f"validation/{key}", record[key])
+    logger.dump(trainer.episode)
+    return record
+
+
+def validation_score(record: dict[str, Any]) -> tuple[float, float, float]:
+    """Higher is better: success first, then fewer collisions, then a shorter time to goal."""
+    time_to_goal = record.get("mean_time_to_goal")
+    time_to_goal = float("inf") if time_to_goal is None or time_to_goal != time_to_goal else float(time_to_goal)
+    return float(record["success_rate"]), -float(record["collision_rate"]), -time_to_goal
+
+
+def is_better(record: dict[str, Any], earlier: list[dict[str, Any]]) -> bool:
+    return all(validation_score(record) > validation_score(other) for other in earlier)
+
+
+def select_best_network(net: ValueNetwork, ckpt_dir: Path) -> int | None:
+    """Load the best validated network into ``net``; returns its RL episode (None if there is none)."""
+    path = ckpt_dir / "best_net.pt"
+    if not path.exists():
+        return None
+    state = checked_torch_load(path, ResumeError, "best-network checkpoint")
+    net.load_state_dict(state["net"])
+    return int(state["episode"])
+
+
+def attention_spread(net: ValueNetwork, memory: ReplayMemory, samples: int = 2000) -> dict[str, float]:
+    """How far the scorer is from uniform weights on stored states: the std of its logits across each
+    state's neighbours and the mean largest weight. A std of ~0 means a collapsed attention MLP (e.g.
+    dead ReLUs after a too large imitation learning rate): stage 2 would then get uniform weights."""
+    n = len(memory)
+    if n == 0:
+        return {"logit_std": float("nan"), "mean_max_weight": float("nan")}
+    idx = torch.from_numpy(np.linspace(0, n - 1, min(n, samples)).astype(np.int64))
+    with torch.no_grad():
+        features = memory.features_batch(idx)
+        weights, logits, _ = net.scorer(features)
+    mask = features.pair_mask
+    counts = mask.sum(-1)
+    keep = counts > 1
+    mean = (logits * mask).sum(-1, keepdim=True) / counts.clamp_min(1)[..., None]
+    var = (((logits - mean) * mask) ** 2).sum(-1) / counts.clamp_min(1)
+    return {"logit_std": float(var[keep].sqrt().mean()) if keep.any() else float("nan"),
+            "mean_max_weight": float(weights.max(-1).values[keep].mean()) if keep.any() else float("nan")}
+
+
+def write_history(rows: list[dict[str, Any]], path: Path) -> None:
+    """Rewritten whole from the checkpointed rows, so a resumed run neither loses nor repeats rows."""
+    atomic_write(path, lambda tmp: pd.DataFrame(rows).to_csv(tmp, index=False), mode=0o644)
+
+
+# ------------------------------------------------------------------------------------------------
+# the whole of training
+# ------------------------------------------------------------------------------------------------
+@dataclasses.dataclass
+class Stage1Result:
+    """What training hands to the outputs: the policy to test, the scorer to export, and records."""
+
+    policy: Any
+    scorer_source: Any  # a ValueNetwork (SARL) or the DQN's AttentionScorer
+    net: ValueNetwork
+    eval_env: CrowdEnv
+    clock: RunClock
+    imitation_summary: dict[str, Any]
+    selected_episode: int | None = None
+    attention: dict[str, float] = dataclasses.field(default_factory=dict)
+    history: pd.DataFrame = dataclasses.field(default_factory=pd.DataFrame)
+    validations: pd.DataFrame = dataclasses.field(default_factory=pd.DataFrame)
+
+
+def train_stage1(settings: Stage1Settings, run_dir: Path) -> Stage1Result:
+    """Seed, imitate, then RL (SARL, with validation-based selection) or DQN; resumable in ``run_dir``."""
+    ckpt_dir = run_dir / "checkpoints"
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    seed_everything(settings.seed)
+    if settings.num_threads:
+        torch.set_num_threads(int(settings.num_threads))
+    clock = RunClock()
+
+    env = make_env(settings)
+    env.action_space.seed(settings.seed)
+    eval_env = make_env(settings)
+    net = make_network(settings)
+    logger = make_logger(run_dir / "logs")
+    memory, imitation_summary = imitation_phase(settings, env, net, ckpt_dir, logger, clock)
+
+    if settings.algo != "sarl":
+        from attention_rl.sb3_dqn import dqn_phase, dqn_policy, dqn_scorer
+
+        model = dqn_phase(settings, env, net, run_dir, ckpt_dir, logger, clock)
+        return Stage1Result(dqn_policy(model), dqn_scorer(model), net, eval_env, clock, imitation_summary)
+
+    trainer, validation_rows = rl_phase(settings, env, eval_env, net, memory, run_dir, ckpt_dir, logger, clock)
+    selected_episode = select_best_network(net, ckpt_dir) if settings.select_best else None
+    if selected_episode is not None:
+        log.info("testing and exporting the best validated network (RL episode %d)", selected_episode)
+    spread = attention_spread(net, trainer.memory)
+    log.info("attention: logit std across neighbours %.4f, mean largest weight %.3f", spread["logit_std"],
+             spread["mean_max_weight"])
+    if spread["logit_std"] < 1e-3:
+        log.warning("the attention scorer is (nearly) uniform: its logits do not depend on the neighbour; "
+                    "stage 2 will get uniform weights (try a smaller algo.imitation.lr)")
+    return Stage1Result(greedy_policy(net, settings.gamma), net, net, eval_env, clock, imitation_summary,
+                        selected_episode, spread, pd.DataFrame(trainer.history), pd.DataFrame(validation_rows))
