@@ -11,7 +11,6 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from attention_rl.artifacts import atomic_torch_save
 from predictor.batching import make_batch, ranges, size_sorted_batches
 from predictor.scene import scene_frames, scorer_weights
 
@@ -99,16 +99,7 @@ def window_attention(scorer: Any, windows: Any, dt: float | None = None, n_frame
         dest = ranges(pair_start[ids], pair_start[ids + 1] - pair_start[ids])
         values[torch.from_numpy(dest)] = w.t().float()
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-        os.close(fd)
-        try:
-            torch.save({"key": key, "values": values}, tmp)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        atomic_torch_save({"key": key, "values": values}, path)
     return WindowAttention(values, pair_start, key)
 
 

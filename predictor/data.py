@@ -21,7 +21,6 @@ import json
 import logging
 import math
 import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +28,8 @@ from typing import Iterator, Sequence
 
 import numpy as np
 import pandas as pd
+
+from attention_rl.artifacts import atomic_write
 
 logger = logging.getLogger(__name__)
 
@@ -487,18 +488,14 @@ def _load_cached(cache_file: Path, key: str, seq_len: int) -> _FileWindows:
 
 
 def _save_cached(cache_file: Path, key: str, windows: _FileWindows) -> None:
-    cache_file.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=cache_file.parent, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as handle:
             np.savez(handle, meta=np.array(key), positions=windows.positions, ped_ids=windows.ped_ids,
                      frame_ids=windows.frame_ids, counts=windows.counts,
                      report=np.array(json.dumps(windows.report)))
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; the cache is shared like any build output
-        os.replace(tmp, cache_file)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    # mode: mkstemp makes 0600; the cache is shared like any build output
+    atomic_write(cache_file, write, mode=0o644)
 
 
 def _file_windows(path: Path, config: DataConfig) -> _FileWindows:

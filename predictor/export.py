@@ -13,7 +13,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from attention_rl.scorer import atomic_torch_save
+from attention_rl.artifacts import atomic_torch_save
 from predictor.train import load_checkpoint
 
 # Fields of a training checkpoint that a shipped model keeps; the rest only serves resume=true.

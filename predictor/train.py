@@ -33,7 +33,15 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from attention_rl.scorer import atomic_torch_save, checked_torch_load
+from attention_rl.artifacts import (
+    atomic_torch_save,
+    atomic_write,
+    check_header,
+    checked_torch_load,
+    rng_state,
+    seed_everything,
+    set_rng_state,
+)
 from predictor import metrics
 from predictor.equivariant import rollout_loss
 from predictor.model import ModelConfig, SocialLSTM, sequence_nll
@@ -147,25 +155,6 @@ class TrainConfig:
 # helpers
 
 
-def seed_everything(seed: int) -> None:
-    torch.manual_seed(seed)
-    np.random.seed(seed % 2**32)
-
-
-def _rng_state() -> dict[str, Any]:
-    kind, keys, pos, has_gauss, gauss = np.random.get_state()
-    return {"torch": torch.get_rng_state(), "numpy": {"kind": kind, "keys": torch.from_numpy(keys.astype(np.int64)),
-                                                      "pos": int(pos), "has_gauss": int(has_gauss),
-                                                      "cached_gaussian": float(gauss)}}
-
-
-def _set_rng_state(state: dict[str, Any]) -> None:
-    torch.set_rng_state(state["torch"])
-    n = state["numpy"]
-    np.random.set_state((n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"],
-                         n["cached_gaussian"]))
-
-
 def _emit(logger: Any, record: dict[str, Any]) -> None:
     text = " ".join(f"{k}={v:.4f}" if isinstance(v, float) else f"{k}={v}" for k, v in record.items())
     if logger is None:
@@ -177,12 +166,13 @@ def _emit(logger: Any, record: dict[str, Any]) -> None:
 
 
 def _write_metrics(path: Path, history: list[dict[str, Any]]) -> None:
-    tmp = path.with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=METRIC_FIELDS, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(history)
-    os.replace(tmp, path)
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=METRIC_FIELDS, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(history)
+
+    atomic_write(path, write, mode=0o644)
 
 
 def _append_metrics(path: Path, record: dict[str, Any]) -> None:
@@ -253,15 +243,8 @@ def build_model(model_cfg: ModelConfig, device: str = "cpu") -> SocialLSTM:
 def load_checkpoint(path: str | os.PathLike, device: str = "cpu") -> tuple[SocialLSTM, dict[str, Any]]:
     """A model from a checkpoint file (weights_only) and the raw checkpoint dict; any problem raises
     :class:`CheckpointError` naming the file and what is wrong."""
-    ckpt = checked_torch_load(path, CheckpointError, "stage 2 checkpoint", device)
-    if not isinstance(ckpt, dict):
-        raise CheckpointError(f"{path}: expected a dict, found {type(ckpt).__name__}")
-    missing = [k for k in _CHECKPOINT_KEYS if k not in ckpt]
-    if missing:
-        raise CheckpointError(f"{path}: missing fields {missing}")
-    if ckpt["format_version"] != CHECKPOINT_VERSION:
-        raise CheckpointError(f"{path}: format_version differs: file has {ckpt['format_version']!r}, "
-                              f"expected {CHECKPOINT_VERSION}")
+    ckpt = check_header(checked_torch_load(path, CheckpointError, "stage 2 checkpoint", device), path,
+                        CheckpointError, CHECKPOINT_VERSION, _CHECKPOINT_KEYS)
     try:
         model = build_model(ModelConfig.from_dict(dict(ckpt["model_config"])), device)
     except (TypeError, ValueError) as exc:
@@ -385,7 +368,7 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
         model.load_state_dict(ckpt["model"])
         opt.load_state_dict(ckpt["optimizer"])
         sched.load_state_dict(ckpt["scheduler"])
-        _set_rng_state(ckpt["rng"])
+        set_rng_state(ckpt["rng"])
         history = list(ckpt["history"])
         start_epoch, best_ade = int(ckpt["epoch"]), float(ckpt["best_val_ade"])
         _write_metrics(csv_path, history)
@@ -406,7 +389,7 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
     def checkpoint(epoch: int) -> dict[str, Any]:
         return {"format_version": CHECKPOINT_VERSION, "model_config": model_cfg.to_dict(),
                 "train_config": train_cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
-                "scheduler": sched.state_dict(), "epoch": epoch, "history": history, "rng": _rng_state(),
+                "scheduler": sched.state_dict(), "epoch": epoch, "history": history, "rng": rng_state(),
                 "best_val_ade": best_ade, "scorer_fingerprint": fingerprint,
                 "scorer_source": getattr(scorer, "source", None) if fingerprint is not None else None}
 
