@@ -22,8 +22,9 @@ from attention_rl.features import (
     maps_from_sums,
 )
 
-# Layout of CrowdEnv's observation vectors, named once for every reader in attention_rl (crowdenv.env
-# writes them; it cannot import this module, so tests/test_env.py checks that the two agree).
+# Layout of CrowdEnv's observation vectors, named for every reader in attention_rl. crowdenv.env writes
+# them under the same names; this module may not import crowdenv (stage 2 imports it through the
+# networks), so tests/test_env.py checks that the two layouts agree.
 EGO_DIM = 9  # [px, py, vx, vy, radius, gx, gy, v_pref, theta]
 HUMAN_DIM = 5  # [px, py, vx, vy, radius]
 POS = slice(0, 2)  # ego and humans: position (m, world frame)

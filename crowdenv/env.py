@@ -43,8 +43,16 @@ from crowdenv.world import World, normalize_walls
 
 KINEMATICS = ("holonomic", "unicycle")
 LOOKAHEAD_HUMANS = ("orca", "constant_velocity")
+# The observation's vectors, field by field. attention_rl.obs reads them under the same names (it may
+# not import crowdenv: stage 2 reaches it); tests/test_env.py checks that the two layouts agree.
 EGO_DIM = 9  # [px, py, vx, vy, radius, gx, gy, v_pref, theta]
 HUMAN_DIM = 5  # [px, py, vx, vy, radius]
+POS = slice(0, 2)  # ego and humans: position (m, world frame)
+VEL = slice(2, 4)  # ego and humans: velocity (m/s)
+RADIUS = 4  # ego and humans: radius (m)
+EGO_GOAL = slice(5, 7)  # ego only: goal position (m)
+EGO_V_PREF = 7  # ego only: preferred speed (m/s)
+EGO_THETA = 8  # ego only: heading (rad)
 _TWO_PI = 2.0 * math.pi
 
 
@@ -228,7 +236,69 @@ def segment_clearance(rel_pos: np.ndarray, rel_disp: np.ndarray) -> np.ndarray:
 
 
 class CrowdEnv(gymnasium.Env):
-    """One ego pedestrian among ORCA humans (CrowdNav's CrowdSim as a Gymnasium env)."""
+    """One ego pedestrian among ORCA humans (CrowdNav's CrowdSim as a Gymnasium env).
+
+    ## Description
+    The ego starts at (0, -circle_radius) and must reach (0, +circle_radius) (CrowdNav's robot); ``human_num``
+    humans (a number, or a (lo, hi) range drawn each episode) walk by ORCA to their own goals, spawned
+    by ``scenario`` (``circle_crossing`` or ``square_crossing``, crowdenv.scenarios). With
+    ``ego_visible`` the humans avoid the ego as well as each other. Stage 1 of the project learns a
+    value network here whose attention part scores one pedestrian's neighbours.
+
+    ## Action space
+    ``Discrete(speed_samples * rotation_samples + 1)``, 81 by default: action 0 stops, action
+    ``1 + r * S + s`` walks at speed ``s`` (``S = speed_samples`` speeds spaced exponentially up to
+    ``ego_v_pref``) in direction ``r`` (holonomic: ``rotation_samples`` world headings in [0, 2 pi);
+    unicycle: rotations within +-``max_rotation`` of the heading). See :func:`action_table`.
+    :meth:`step_velocity` takes a continuous (2,) velocity instead (ORCA demonstrations).
+
+    ## Observation space
+    ``Dict``: ``ego`` Box (9,) ``[px, py, vx, vy, radius, gx, gy, v_pref, theta]``; ``humans`` Box
+    (max_humans, 5) ``[px, py, vx, vy, radius]``, padded with zeros past the humans present; ``mask``
+    MultiBinary(max_humans), 1 for a present human. World frame, meters and m/s; the fields are named
+    by ``POS``, ``VEL``, ``RADIUS``, ``EGO_GOAL``, ``EGO_V_PREF``, ``EGO_THETA`` above.
+
+    ## Rewards
+    CrowdNav's, per step: ``collision_penalty`` (-0.25) if the ego touches a human (closest approach
+    during the step) or a wall; else ``success_reward`` (1) if it ends within its radius of the goal;
+    else, if it passes closer than ``discomfort_dist`` (0.2 m) to a human, ``(d_min - discomfort_dist) *
+    discomfort_penalty_factor * time_step`` (negative); else 0.
+
+    ## Episode end
+    Terminated on a collision (``info["event"] == "collision"``) or on reaching the goal
+    (``"success"``); truncated at the step that reaches ``time_limit`` (``"timeout"``, 25 s =
+    100 steps of 0.25 s by default), which keeps its ordinary reward. Stepping a finished episode raises.
+
+    ## Starting state and reset options
+    ``reset(seed=...)`` draws the humans' starts, goals (and, with ``randomize_attributes``, radii and
+    preferred speeds) from the env's ``np_random``; ``options`` may place everyone by hand
+    (``ego_position``, ``ego_goal``, ``ego_velocity``, ``ego_theta``, ``human_positions`` and the other
+    ``human_*`` keys); unknown keys are refused.
+
+    ## Info
+    ``event`` ("running", "success", "collision", "timeout"), ``min_separation`` (m, the smallest gap
+    between the ego's circle and a human's during the step), ``time`` (s), ``discomfort`` (bool), ``collision_with`` ("human", "wall" or
+    None).
+
+    ## Rendering
+    ``render_mode="rgb_array"`` (the only mode): :meth:`render` returns a (render_size, render_size, 3)
+    uint8 frame, with the humans coloured by the weights given to :meth:`set_attention`; ``render_fps``
+    is ``1 / time_step``.
+
+    ## Seeding
+    ``reset(seed=s)`` seeds the env's ``np_random`` and its action and observation spaces: the same
+    seed gives the same episode for the same actions. ORCA is deterministic.
+
+    ## Beyond Gymnasium
+    :meth:`lookahead` returns the next observations, rewards and terminal flags of every action (or of
+    ``actions``) without stepping, the humans' move computed once for all of them;
+    :meth:`demonstrator_velocity` is the ORCA velocity an ORCA-walking ego would take.
+
+    ## Arguments
+    ``CrowdEnv(config: EnvConfig | dict | None = None, render_mode=None, **overrides)``: every
+    :class:`EnvConfig` field, defaults CrowdNav's; also ``gymnasium.make("crowdenv/CircleCrossing-v0")``
+    or ``"crowdenv/SquareCrossing-v0"``.
+    """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
     _OPTION_KEYS = ("ego_position", "ego_goal", "ego_velocity", "ego_theta", "human_positions",
@@ -599,16 +669,16 @@ class CrowdEnv(gymnasium.Env):
         out = self._outcomes(ego_v, human_v)
         a, n, m = len(acts), self.num_humans, cfg.max_humans
         ego = np.empty((a, EGO_DIM), dtype=np.float32)
-        ego[:, 0:2] = out["ends"]
-        ego[:, 2:4] = ego_v
-        ego[:, 4] = cfg.ego_radius
-        ego[:, 5:7] = self._ego_goal
-        ego[:, 7] = cfg.ego_v_pref
-        ego[:, 8] = theta
+        ego[:, POS] = out["ends"]
+        ego[:, VEL] = ego_v
+        ego[:, RADIUS] = cfg.ego_radius
+        ego[:, EGO_GOAL] = self._ego_goal
+        ego[:, EGO_V_PREF] = cfg.ego_v_pref
+        ego[:, EGO_THETA] = theta
         humans = np.zeros((m, HUMAN_DIM), dtype=np.float32)
-        humans[:n, 0:2] = w.positions[1:] + human_v * cfg.time_step
-        humans[:n, 2:4] = human_v
-        humans[:n, 4] = w.radii[1:]
+        humans[:n, POS] = w.positions[1:] + human_v * cfg.time_step
+        humans[:n, VEL] = human_v
+        humans[:n, RADIUS] = w.radii[1:]
         mask = np.zeros(m, dtype=np.int8)
         mask[:n] = 1
         obs = {"ego": ego, "humans": np.repeat(humans[None], a, axis=0),
@@ -621,16 +691,16 @@ class CrowdEnv(gymnasium.Env):
         cfg, w = self.config, self.world
         n, m = self.num_humans, cfg.max_humans
         ego = np.empty(EGO_DIM, dtype=np.float32)
-        ego[0:2] = w.positions[0]
-        ego[2:4] = w.velocities[0]
-        ego[4] = w.radii[0]
-        ego[5:7] = self._ego_goal
-        ego[7] = cfg.ego_v_pref
-        ego[8] = self._ego_theta
+        ego[POS] = w.positions[0]
+        ego[VEL] = w.velocities[0]
+        ego[RADIUS] = w.radii[0]
+        ego[EGO_GOAL] = self._ego_goal
+        ego[EGO_V_PREF] = cfg.ego_v_pref
+        ego[EGO_THETA] = self._ego_theta
         humans = np.zeros((m, HUMAN_DIM), dtype=np.float32)
-        humans[:n, 0:2] = w.positions[1:]
-        humans[:n, 2:4] = w.velocities[1:]
-        humans[:n, 4] = w.radii[1:]
+        humans[:n, POS] = w.positions[1:]
+        humans[:n, VEL] = w.velocities[1:]
+        humans[:n, RADIUS] = w.radii[1:]
         mask = np.zeros(m, dtype=np.int8)
         mask[:n] = 1
         return {"ego": ego, "humans": humans, "mask": mask}

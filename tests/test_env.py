@@ -394,3 +394,19 @@ def test_ego_inside_wall_is_rejected():
     env = CrowdEnv(walls=[[[-1, -5], [1, -5], [1, -3], [-1, -3]]])
     with pytest.raises(ValueError, match=r"ego's start \[0.0, -4.0\] .* within ego_radius=0.3 of a wall"):
         env.reset(seed=0)
+
+
+def test_observation_layout_is_the_one_attention_rl_reads():
+    """crowdenv writes the observation by the field names attention_rl.obs reads (two copies, since
+    attention_rl.obs may not import crowdenv): same names, same places, and the values sit there."""
+    import crowdenv.env as env_mod
+    from attention_rl import obs as obs_mod
+
+    for name in ("EGO_DIM", "HUMAN_DIM", "POS", "VEL", "RADIUS", "EGO_GOAL", "EGO_V_PREF", "EGO_THETA"):
+        assert getattr(env_mod, name) == getattr(obs_mod, name), name
+    env = CrowdEnv(human_num=2, ego_v_pref=1.3, ego_radius=0.35)
+    obs, _ = env.reset(seed=0, options={"ego_position": (0.0, -4.0), "ego_goal": (0.0, 4.0)})
+    ego = obs["ego"]
+    assert np.allclose(ego[obs_mod.POS], (0.0, -4.0)) and np.allclose(ego[obs_mod.EGO_GOAL], (0.0, 4.0))
+    assert ego[obs_mod.RADIUS] == pytest.approx(0.35) and obs_mod.ego_v_pref(obs) == pytest.approx(1.3)
+    assert np.allclose(obs["humans"][:2, obs_mod.RADIUS], env.config.human_radius)
