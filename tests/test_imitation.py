@@ -5,20 +5,16 @@ import pytest
 import torch
 
 from attention_rl.imitation import (
-    DEMO_STREAM,
-    episode_seed,
     ImitationConfig,
     collect_demonstrations,
     demonstration_episode,
-    discounted_returns,
     imitation_epoch,
-    make_optimizer,
     run_imitation,
-    step_discount,
     value_loss,
 )
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
+from attention_rl.rl_common import DEMO_STREAM, discounted_returns, episode_seed, make_optimizer, step_discount
 from crowdenv.env import CrowdEnv
 
 SMALL = dict(mlp1_dims=(32, 32), mlp2_dims=(32, 16), attention_dims=(32, 1), mlp3_dims=(32, 1))

@@ -202,26 +202,20 @@ def test_bad_recipe_values_name_the_key():
               synthetic_windows([2]), synthetic_windows([2]), None, "/tmp/never")
 
 
-def _compose(*overrides: str):
-    from pipelines.quickstart import compose_stage
-
-    return compose_stage("stage2", list(overrides))
-
-
-def test_improved_is_the_default_and_paper_recipe_is_todays_training():
+def test_improved_is_the_default_and_paper_recipe_is_todays_training(compose):
     from pipelines.config import build
 
-    assert _compose().recipe_name == "improved"
-    cfg = _compose("recipe=paper")
+    assert compose("stage2", []).recipe_name == "improved"
+    cfg = compose("stage2", ["recipe=paper"])
     assert cfg.recipe_name == "paper"
     model = build(ModelConfig, cfg.predictor, "predictor", ignore=("name",))
     assert model == ModelConfig()  # world frame, no residual, no mirror average, no standing rule
     t = cfg.train
     assert (t.optimizer, t.lr, t.epochs, t.loss, t.loss_from_frame, t.schedule, t.batch_windows) == (
         "rmsprop", 0.003, 30, "teacher_forced_nll", 1, "constant", 16)
-    quick = _compose("preset=quick", "recipe=improved")
+    quick = compose("stage2", ["preset=quick", "recipe=improved"])
     assert quick.recipe_name == "improved" and quick.train.epochs == 2  # the preset still shortens the run
-    improved = _compose()
+    improved = compose("stage2", [])
     assert improved.predictor.frame == "local" and improved.train.loss == "rollout"
     assert build(ModelConfig, improved.predictor, "predictor", ignore=("name",)).stepwise_frames
 

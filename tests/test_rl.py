@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from attention_rl.evaluate import EvalConfig, evaluate_value_network, markdown_table
-from attention_rl.imitation import DISTILL_STREAM, ImitationConfig, episode_seed, run_imitation, step_discount
+from attention_rl.imitation import ImitationConfig, run_imitation
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
 from attention_rl.obs import observation_features
@@ -19,6 +19,7 @@ from attention_rl.rl import (
     make_logger,
     td_targets,
 )
+from attention_rl.rl_common import DISTILL_STREAM, episode_seed, step_discount
 from attention_rl.training import RunClock, Stage1Settings, rl_phase
 from crowdenv.env import CrowdEnv, EnvConfig
 

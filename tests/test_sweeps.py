@@ -19,6 +19,7 @@ def run(args: list[str], cwd: Path, timeout: int = 300) -> subprocess.CompletedP
                           timeout=timeout)
 
 
+@pytest.mark.slow  # a local submitit multirun (~20 s)
 def test_submitit_local_sweep_then_report(tmp_path: Path) -> None:
     sweep_dir = tmp_path / "sweep"
     result = run(["-m", "pipelines.stage2_predict", "-m", "hydra/launcher=local",
@@ -44,6 +45,7 @@ def test_config_errors_are_refused_before_work(tmp_path: Path) -> None:
     assert not (tmp_path / "run" / "metrics.json").exists()
 
 
+@pytest.mark.slow  # two local submitit multiruns (~20 s)
 def test_a_rerun_sweep_skips_finished_runs_and_refuses_another_config(tmp_path: Path) -> None:
     """resume=true on a finished run returns its metrics.json without any work; another config is refused."""
     sweep_dir = tmp_path / "sweep"

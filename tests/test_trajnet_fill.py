@@ -207,17 +207,11 @@ def test_a_file_without_unknown_rows_is_echoed(tmp_path, predictor, caplog):
     assert result.write(tmp_path / "out.txt").read_bytes() == source.read_bytes()
 
 
-def compose_predict(overrides: list[str]):
-    from pipelines.quickstart import compose_stage
-
-    return compose_stage("predict", overrides)
-
-
-def test_fill_options_are_checked_before_any_work(tmp_path):
+def test_fill_options_are_checked_before_any_work(tmp_path, compose):
     from pipelines.predict import fill_paths, run
 
     source = write_lines(tmp_path / "scene.txt", [(0, 1, "0.0", "0.0"), (10, 1, "?", "?")])
-    assert fill_paths(compose_predict([f"input={source}", "fill=true"]))[1] == tmp_path / "scene_filled.txt"
+    assert fill_paths(compose("predict", [f"input={source}", "fill=true"]))[1] == tmp_path / "scene_filled.txt"
     cases = [(["fill_short=linear"], "fill_short"), (["data.homography=H.txt"], "data.homography"),
              (["data.frame_step=2"], "data.frame_step"), (["data.resample_dt=0.4", "data.frame_dt=0.1"],
                                                           "data.resample_dt"),
@@ -225,7 +219,7 @@ def test_fill_options_are_checked_before_any_work(tmp_path):
              ([f"output={source}"], "overwrite the input")]
     for overrides, named in cases:
         with pytest.raises(ConfigError, match=named):
-            run(compose_predict([f"input={source}", "fill=true", *overrides]))
+            run(compose("predict", [f"input={source}", "fill=true", *overrides]))
 
 
 def predict_cli(tmp_path: Path, *overrides: str) -> subprocess.CompletedProcess:

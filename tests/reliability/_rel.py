@@ -16,36 +16,14 @@ def examples(n: int) -> settings:
 
 
 # ----------------------------------------------------------------------------------------------
-# Hydra configs composed in-process (fast: no subprocess, no run directory)
-# ----------------------------------------------------------------------------------------------
-def compose(config_name: str, overrides: list[str]):
-    """The job config ``python -m pipelines.<stage> <overrides>`` would see, with ${hydra:...} resolvable."""
-    from pipelines.quickstart import compose_stage
-
-    return compose_stage(config_name, overrides)
-
-
-# ----------------------------------------------------------------------------------------------
-# small stage 2 data without files
+# small stage 2 data without files (configs: the ``compose`` fixture of tests/conftest.py)
 # ----------------------------------------------------------------------------------------------
 def tiny_windows(sizes: list[int], seed: int = 0, seq_len: int = 20):
-    """Windows of pedestrians walking straight with jitter (stage 2 checkpoints and training faults)."""
-    import numpy as np
+    """Windows of pedestrians walking straight at 1.2 m/s with jitter (stage 2 checkpoints and training
+    faults): tests/_stage2_synth.py's factory with the reliability suite's settings."""
+    from _stage2_synth import synthetic_windows
 
-    from predictor.data import WindowSet
-
-    rng = np.random.default_rng(seed)
-    sizes_a = np.asarray(sizes, dtype=np.int64)
-    n = int(sizes_a.sum())
-    start = rng.uniform(0.0, 4.0, size=(n, 1, 2))
-    angle = rng.uniform(-np.pi, np.pi, size=(n, 1))
-    vel = np.stack((np.cos(angle), np.sin(angle)), axis=-1) * 1.2
-    t = np.arange(seq_len)[None, :, None] * 0.4
-    pos = start + vel * t + rng.normal(0.0, 0.02, size=(n, seq_len, 2))
-    return WindowSet(positions=pos.astype(np.float32), window_index=np.repeat(np.arange(sizes_a.size), sizes_a),
-                     window_start=np.concatenate([[0], np.cumsum(sizes_a)]).astype(np.int64),
-                     file_stem=np.array(["tiny"] * sizes_a.size), frame_ids=np.arange(sizes_a.size) * 10,
-                     ped_ids=np.arange(n, dtype=np.int64), report={}, obs_len=8, pred_len=seq_len - 8, dt=0.4)
+    return synthetic_windows(sizes, seed, seq_len, area=4.0, speed=1.2, stem="tiny", report={})
 
 
 # ----------------------------------------------------------------------------------------------

@@ -12,7 +12,7 @@ import torch
 from hypothesis import given
 from hypothesis import strategies as st
 
-from _rel import compose, examples, tiny_windows
+from _rel import examples, tiny_windows
 from attention_rl.features import FeatureSpec
 from attention_rl import training
 from attention_rl.networks import ValueNetwork
@@ -20,6 +20,7 @@ from attention_rl.rl import RLTrainer, make_logger
 from attention_rl.scorer import FORMAT_VERSION, ScorerFormatError, export_scorer, load_scorer
 from pipelines import stage1_rl
 from pipelines.config import ResumeError
+from pipelines.quickstart import compose_stage
 from predictor.model import ModelConfig
 from predictor.train import CHECKPOINT_VERSION, CheckpointError, TrainConfig, load_checkpoint, train
 
@@ -218,7 +219,7 @@ STAGE1_TINY = ["preset=quick", "env.human_num=2", "env.max_humans=3", "env.time_
 
 
 def tiny_settings(*overrides: str):
-    return stage1_rl.settings_from_config(compose("stage1", STAGE1_TINY + list(overrides)))
+    return stage1_rl.settings_from_config(compose_stage("stage1", STAGE1_TINY + list(overrides)))
 
 
 def run_rl_phase(settings, run_dir: Path, net=None):

@@ -116,6 +116,7 @@ def results(files: dict[str, Path]) -> dict[str, subprocess.CompletedProcess]:
         return dict(pool.map(one, CASES))
 
 
+@pytest.mark.slow  # one subprocess per case (~1 min for all of them)
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
 def test_user_mistake_is_one_line_and_exit_2(case, results, files):
     name, command, args, env, words = case

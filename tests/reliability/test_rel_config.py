@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from _rel import compose
+from pipelines.quickstart import compose_stage
 from pipelines import stage1_rl, stage2_predict
 from pipelines.config import ConfigError
 
@@ -25,7 +25,7 @@ S1 = ["preset=quick"]
 
 def refused(module, name: str, overrides: list[str], *words: str) -> str:
     with pytest.raises(ConfigError) as info:
-        module.settings_from_config(compose(name, overrides))
+        module.settings_from_config(compose_stage(name, overrides))
     message = str(info.value)
     for word in words:
         assert word in message, f"{word!r} not in {message!r}"
@@ -33,9 +33,9 @@ def refused(module, name: str, overrides: list[str], *words: str) -> str:
 
 
 def test_quick_presets_are_accepted():
-    stage1_rl.settings_from_config(compose("stage1", S1))
-    stage2_predict.settings_from_config(compose("stage2", S2))
-    stage2_predict.settings_from_config(compose("stage2", S2 + ["data=synthetic"]))
+    stage1_rl.settings_from_config(compose_stage("stage1", S1))
+    stage2_predict.settings_from_config(compose_stage("stage2", S2))
+    stage2_predict.settings_from_config(compose_stage("stage2", S2 + ["data=synthetic"]))
 
 
 @pytest.mark.parametrize("overrides, words", [
@@ -127,6 +127,7 @@ def test_stage1_refuses(overrides, words):
     refused(stage1_rl, "stage1", S1 + overrides, *words)
 
 
+@pytest.mark.slow  # real command lines in subprocesses
 def test_command_line_refuses_before_any_work(tmp_path):
     """The real entry points: non-zero exit, the key in the message, no checkpoint written."""
     env = {**os.environ, "PYTHONHASHSEED": "0"}

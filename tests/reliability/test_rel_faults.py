@@ -89,9 +89,8 @@ def test_scorer_export_failing_mid_write_keeps_the_previous_scorer(tmp_path, mon
     no_temporaries(tmp_path)
 
 
-def test_rl_checkpoint_failing_mid_write_keeps_the_previous_one(tmp_path, monkeypatch):
+def test_rl_checkpoint_failing_mid_write_keeps_the_previous_one(tmp_path, monkeypatch, compose):
     """The RL loop's checkpoint write fails half-way (resumed run, episode 2): rl.pt stays episode 1's."""
-    from _rel import compose
     from attention_rl import training
     from attention_rl.rl import make_logger
     from pipelines import stage1_rl
@@ -244,10 +243,9 @@ def test_model_output_is_a_valid_gaussian_far_from_the_origin(scale, seed):
     assert torch.isfinite(g.mu).all() and (g.sigma > 0).all() and (g.rho.abs() < 1).all()
 
 
-def test_stage1_rl_divergence_stops_before_the_checkpoint(tmp_path, monkeypatch):
+def test_stage1_rl_divergence_stops_before_the_checkpoint(tmp_path, monkeypatch, compose):
     """A NaN TD loss stops stage 1's RL loop (RLDivergedError, raised before the optimizer steps);
     rl.pt keeps the last good episode."""
-    from _rel import compose
     from attention_rl import training
     from attention_rl.rl import RLDivergedError, make_logger
     from pipelines import stage1_rl

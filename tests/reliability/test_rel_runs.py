@@ -26,12 +26,16 @@ import pandas as pd
 import pytest
 import torch
 
-from _rel import PipelineRun, compose
+from _rel import PipelineRun
 from attention_rl.features import FeatureSpec
 from attention_rl.networks import ValueNetwork
 from attention_rl.scorer import export_scorer, load_scorer
 from pipelines import stage2_predict
+from pipelines.quickstart import compose_stage
 from predictor.synthetic import make_synthetic_dataset
+
+# every test here shares one fixture that runs, kills and resumes both stages in subprocesses (~1 min)
+pytestmark = pytest.mark.slow
 
 RL_EPISODES, EPOCHS = 8, 4
 STAGE1 = ["preset=quick", "env.human_num=3", "algo.imitation.episodes=10", "algo.imitation.epochs=2",
@@ -60,7 +64,7 @@ def runs(tmp_path_factory):
     torch.manual_seed(0)  # a small random scorer: stage 2 runs the attention path without stage 1's output
     export_scorer(ValueNetwork(FeatureSpec(), **SMALL, mlp3_dims=(16, 1)), root / "scorer.pt", {"kind": "test"})
     s2 = stage2_overrides(root)
-    settings = stage2_predict.settings_from_config(compose("stage2", s2))
+    settings = stage2_predict.settings_from_config(compose_stage("stage2", s2))
     make_synthetic_dataset(settings.data.root, settings.synthetic)  # once, before the parallel runs
 
     def run(module, overrides, name, seed):
