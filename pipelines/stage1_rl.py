@@ -6,6 +6,10 @@ The run directory (Hydra's) receives: ``checkpoints/`` (imitation and RL, writte
 ``metrics.csv`` (one row per RL episode), ``validation.csv``, SB3 logger output (``logs/``: stdout,
 CSV, TensorBoard), ``eval/summary.{csv,md}`` (trained policy vs the ORCA demonstrator on the same
 seeds), ``training_curves.png``, ``attention_episode.{gif,png}`` and ``scorer.pt``.
+
+This module is config -> call -> outputs: :func:`settings_from_config` validates the composed config,
+:func:`attention_rl.training.train_stage1` trains (imitation, RL or DQN, checkpoints, resume), and
+:func:`test_and_export` plus :mod:`attention_rl.plots` write the results.
 """
 
 from __future__ import annotations
