@@ -1,9 +1,9 @@
 """Artifact I/O shared by both stages: atomic writes, checked loads, RNG state and seeding.
 
-Every file a run leaves behind (scorer, checkpoints, caches, metrics tables) is written through
-:func:`atomic_write`, so a crash never leaves half a file where a reader expects a whole one; every
-torch file a run reads back goes through :func:`checked_torch_load` and :func:`check_header`, so a
-truncated, corrupted, foreign or newer file is refused with a message naming the path and the field.
+The files a run leaves behind (scorer, checkpoints, caches, metrics tables) are written through
+:func:`atomic_write`, so a crash never leaves half a file where a reader expects a whole one; the
+scorer and the checkpoints are read back through :func:`checked_torch_load` and :func:`check_header`,
+so a truncated, corrupted, foreign or newer file is refused with a message naming the path and the field.
 
 This module imports neither ``crowdenv`` nor ``predictor``: stage 2 reaches it through
 ``attention_rl`` without breaking the import direction of DESIGN.md.
