@@ -24,7 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, code_revision, require_int, seed_everything, set_threads
-from pipelines.stage2_predict import json_ready
+from pipelines.stage2_predict import json_ready, write_json
 from predictor.data import DataConfig, WindowSet, load_split, resolve_data_root
 from predictor.own_data import FilesConfig, load_dir
 
@@ -97,7 +97,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
-    (run_dir / "metrics.json").write_text(json.dumps(json_ready(record), indent=2, default=str))
+    write_json(run_dir / "metrics.json", record)
     log.info("%s on %s (%d windows, %d trajectories): ADE %.3f m, FDE %.3f m (constant velocity %.3f / %.3f, "
              "linear %.3f / %.3f); written to %s", checkpoint_path, fold, record["n_windows"],
              record["n_trajectories"], record["ade"], record["fde"], base["constant_velocity"]["ade"],

@@ -240,9 +240,9 @@ def _torch_threads() -> int:
 
 def write_json(path: Path, record: dict[str, Any]) -> None:
     """Write atomically (temporary file, then rename): a killed run never leaves half a metrics.json."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(json_ready(record), indent=2, default=str))
-    tmp.replace(path)
+    from attention_rl.artifacts import atomic_write_text
+
+    atomic_write_text(path, json.dumps(json_ready(record), indent=2, default=str))
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
