@@ -15,11 +15,13 @@ import torch
 from stable_baselines3.common.logger import Logger
 from torch import nn
 
+from attention_rl.checks import require_choice, require_int, require_positive, require_range
 from attention_rl.features import FeatureSpec
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
 from attention_rl.obs import ego_v_pref, observation_features
 from attention_rl.rl_common import (  # noqa: F401 (also re-exported: their old home)
+    OPTIMIZERS,
     DEMO_STREAM,
     DISTILL_STREAM,
     EVAL_STREAM,
@@ -35,7 +37,7 @@ from attention_rl.rl_common import (  # noqa: F401 (also re-exported: their old 
 
 @dataclass
 class ImitationConfig:
-    """Mirrored by conf/algo/*.yaml (imitation part)."""
+    """Imitation settings (conf/algo/imitation/default.yaml sets them; the schema is this class)."""
 
     episodes: int = 3000
     epochs: int = 50
@@ -53,6 +55,10 @@ class ImitationConfig:
     random_action_prob: float = 0.0
 
     def __post_init__(self) -> None:
+        require_int(self, ("episodes", "epochs", "batch_size"))
+        require_positive(self, ("lr",))
+        require_range(self, ("gamma",), 0.0, 1.0, low_open=True)
+        require_choice(self, "optimizer", OPTIMIZERS)
         if not 0.0 <= float(self.random_action_prob) < 1.0:
             raise ValueError(f"random_action_prob must be in [0, 1), got {self.random_action_prob!r}")
 

@@ -30,11 +30,13 @@ from attention_rl.artifacts import (
     set_numpy_global_state,
     set_python_state,
 )
+from attention_rl.checks import require_choice, require_int, require_positive, require_range
 from attention_rl.features import Features, FeatureSpec
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
 from attention_rl.obs import ego_v_pref, observation_features, shared_humans_features
 from attention_rl.rl_common import (
+    OPTIMIZERS,
     RL_STREAM,
     discounted_return,
     env_time_step,
@@ -55,7 +57,7 @@ class RLDivergedError(FloatingPointError):
 
 @dataclass
 class RLConfig:
-    """Mirrored by conf/algo/sarl.yaml (RL part). Numbers are CrowdNav's defaults."""
+    """RL settings (conf/algo/sarl.yaml sets them; the schema is this class). Numbers are CrowdNav's defaults."""
 
     episodes: int = 10_000
     epsilon_start: float = 0.5
@@ -79,6 +81,15 @@ class RLConfig:
     log_every_episodes: int = 10
     checkpoint_every_episodes: int = 0  # 0 = only when asked
     torch_threads: int = 1  # decisions are tiny: more threads cost more than they give
+
+    def __post_init__(self) -> None:
+        require_int(self, ("episodes", "batch_size", "capacity", "target_update_episodes"))
+        require_int(self, ("batches_per_episode", "epsilon_decay_episodes", "checkpoint_every_episodes",
+                           "log_every_episodes", "torch_threads"), minimum=0)
+        require_positive(self, ("lr",))
+        require_range(self, ("epsilon_start", "epsilon_end"), 0.0, 1.0)
+        require_range(self, ("gamma",), 0.0, 1.0, low_open=True)
+        require_choice(self, "optimizer", OPTIMIZERS)
 
 
 def make_logger(folder: str | os.PathLike | None, formats: tuple[str, ...] = ("stdout", "csv", "tensorboard")

@@ -49,6 +49,9 @@ def episode_seed(base_seed: int, index: int, stream: int = 0) -> int:
     return int(np.random.SeedSequence([int(base_seed), int(stream), int(index)]).generate_state(1)[0])
 
 
+OPTIMIZERS = ("adam", "sgd")  # what make_optimizer builds
+
+
 def make_optimizer(params: Iterable[torch.nn.Parameter], name: str, lr: float, momentum: float = 0.9
                    ) -> torch.optim.Optimizer:
     """Adam or SGD with momentum; ``foreach`` (one kernel over all parameter tensors) is ~3x faster

@@ -27,6 +27,7 @@ from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.logger import Logger
 
 from attention_rl.artifacts import atomic_write, atomic_write_text
+from attention_rl.checks import require_int, require_positive
 from attention_rl.features import FeatureSpec
 from attention_rl.networks import (
     DEFAULT_ATTENTION,
@@ -46,7 +47,7 @@ log = logging.getLogger("stage1")
 
 @dataclass
 class DQNConfig:
-    """Mirrored by the ``dqn`` block of conf/algo/sb3_dqn.yaml."""
+    """SB3 DQN settings (the ``dqn`` block of conf/algo/sb3_dqn.yaml sets them; the schema is this class)."""
 
     total_timesteps: int = 200_000
     learning_rate: float = 1e-3
@@ -72,6 +73,11 @@ class DQNConfig:
     seed: int = 0
     verbose: int = 0
     device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        require_int(self, ("total_timesteps", "batch_size", "warm_start_q_epochs"))
+        require_int(self, ("warm_start_q_episodes",), minimum=0)
+        require_positive(self, ("warm_start_q_lr", "learning_rate", "warm_start_q_centered_weight"))
 
 
 def _scorer_state(source: ValueNetwork | AttentionScorer | Mapping[str, torch.Tensor]

@@ -9,12 +9,13 @@ from __future__ import annotations
 import dataclasses
 import os
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any, TypeVar
 
-import numpy as np
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException, ValidationError
 
-from attention_rl import artifacts
+from attention_rl import artifacts, checks
 # one implementation each, re-exported for pipelines: ResumeError is raised by attention_rl.training
 # (stage 1 resume checks) and answered by pipelines.cli like every user error
 from attention_rl.artifacts import ResumeError  # noqa: F401
@@ -33,6 +34,33 @@ class ConfigError(UserError):
     """A config value that cannot be used; the message names the full key."""
 
 
+OMEGACONF_KINDS = {"Integer": "an integer", "Float": "a number", "Boolean": "true or false", "String": "a string"}
+
+
+def schema_error(error: BaseException) -> ConfigError | None:
+    """OmegaConf's complaint (found in ``error`` or its causes, e.g. inside Hydra's ConfigCompositionException)
+    about a value or key that a schema refused, as one sentence naming the full key; None if there is none."""
+    seen: set[int] = set()
+    while error is not None and id(error) not in seen:
+        seen.add(id(error))
+        if isinstance(error, OmegaConfBaseException) and getattr(error, "full_key", None):
+            break
+        error = error.__cause__ or error.__context__  # type: ignore[assignment]
+    else:
+        return None
+    key = error.full_key
+    first = (str(error).strip().splitlines() or [type(error).__name__])[0].strip()
+    if isinstance(error, (ConfigKeyError, ConfigAttributeError)):
+        schema = getattr(error, "object_type", None)
+        valid = f"; valid keys: {', '.join(sorted(f.name for f in dataclasses.fields(schema)))}" \
+            if dataclasses.is_dataclass(schema) else ""
+        return ConfigError(f"unknown config key {key}{valid}")
+    kind = next((text for name, text in OMEGACONF_KINDS.items() if first.endswith(f"converted to {name}")), None)
+    if isinstance(error, ValidationError) and kind is not None:
+        return ConfigError(f"{key} must be {kind}, got {error.value!r}")
+    return ConfigError(f"{key}: {first}")
+
+
 def to_plain(node: Any) -> Any:
     """Resolve interpolations and drop OmegaConf types so dataclasses get plain lists and dicts."""
     if isinstance(node, DictConfig) or OmegaConf.is_config(node):
@@ -41,7 +69,10 @@ def to_plain(node: Any) -> Any:
 
 
 def build(cls: type[T], node: Any, prefix: str, ignore: tuple[str, ...] = ()) -> T:
-    """Instantiate dataclass ``cls`` from config ``node``; unknown keys and bad values name ``prefix.key``."""
+    """Instantiate dataclass ``cls`` from config ``node``; unknown keys and bad values name ``prefix.key``.
+
+    Hydra has already checked the types and keys of the groups with a schema (:mod:`pipelines.schema`);
+    this still refuses unknown keys of a node composed without one, and the ranges are ``cls.__post_init__``'s."""
     values = to_plain(node) or {}
     if not isinstance(values, dict):
         raise ConfigError(f"{prefix}: expected a mapping, got {type(values).__name__}")
@@ -56,36 +87,35 @@ def build(cls: type[T], node: Any, prefix: str, ignore: tuple[str, ...] = ()) ->
     try:
         return cls(**kwargs)
     except (ValueError, TypeError) as error:
-        message = str(error)
-        raise ConfigError(f"{prefix}: {message}") from error
+        raise ConfigError(keyed(str(error), prefix, fields)) from error
+
+
+def keyed(message: str, prefix: str, fields: set[str]) -> str:
+    """``episodes must be >= 1`` -> ``algo.rl.episodes must be >= 1``; a message that already names its
+    key (``train.lr must be > 0``) or names none gets ``prefix: `` in front."""
+    head = message.split(" ", 1)[0].split("=", 1)[0]
+    if head in fields:
+        return f"{prefix}.{message}"
+    if head.startswith(f"{prefix}.") or head.startswith(f"{prefix.rsplit('.', 1)[-1]}."):
+        return message
+    return f"{prefix}: {message}"
 
 
 def require_positive(values: dict[str, Any], prefix: str) -> None:
-    """Counts and sizes that must be > 0 (episodes, epochs, batch sizes...)."""
-    for key, value in values.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{prefix}.{key} must be a number, got {value!r}")
-        if value <= 0:
-            raise ConfigError(f"{prefix}.{key} must be > 0, got {value!r}")
+    """Settings of a node without a dataclass (``eval``) that must be > 0 (attention_rl.checks' rule)."""
+    _check(checks.require_positive, values, prefix)
 
 
 def require_int(values: dict[str, Any], prefix: str, minimum: int = 1) -> None:
-    """Counts that must be whole numbers >= ``minimum`` (2.5 episodes is a typo, not a request)."""
-    for key, value in values.items():
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-            raise ConfigError(f"{prefix}.{key} must be an integer, got {value!r}")
-        if value < minimum:
-            raise ConfigError(f"{prefix}.{key} must be >= {minimum}, got {value!r}")
+    """Counts of a node without a dataclass (``eval``): whole numbers >= ``minimum``."""
+    _check(checks.require_int, values, prefix, minimum=minimum)
 
 
-def require_range(values: dict[str, Any], prefix: str, low: float, high: float, low_open: bool = False) -> None:
-    """Probabilities and discounts: a number in [low, high] (or (low, high] with ``low_open``)."""
-    for key, value in values.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
-            raise ConfigError(f"{prefix}.{key} must be a number, got {value!r}")
-        if value > high or value < low or (low_open and value == low):
-            interval = f"{'(' if low_open else '['}{low}, {high}]"
-            raise ConfigError(f"{prefix}.{key} must be in {interval}, got {value!r}")
+def _check(rule: Any, values: dict[str, Any], prefix: str, **kwargs: Any) -> None:
+    try:
+        rule(SimpleNamespace(**values), tuple(values), **kwargs)
+    except ValueError as error:
+        raise ConfigError(f"{prefix}.{error}") from error
 
 
 def seed_everything(seed: int) -> None:

@@ -53,11 +53,9 @@ from attention_rl.training import (  # noqa: F401 (the loop's names, re-exported
 )
 from crowdenv.env import EnvConfig
 from pipelines.cli import hydra_task, run_command
-from pipelines.config import ConfigError, build, code_revision, require_int, require_positive, require_range
+from pipelines.config import ConfigError, build, code_revision, require_int
 
 log = logging.getLogger("stage1")
-
-OPTIMIZERS = ("adam", "sgd")
 
 
 def settings_from_config(cfg: DictConfig) -> Stage1Settings:
@@ -76,38 +74,16 @@ def settings_from_config(cfg: DictConfig) -> Stage1Settings:
     if name not in ("sarl", "sb3_dqn"):
         raise ConfigError(f"algo.name must be 'sarl' or 'sb3_dqn', got {name!r}")
     imitation = build(ImitationConfig, dict(cfg.algo.imitation) | {"seed": seed}, "algo.imitation")
-    require_int({"episodes": imitation.episodes, "epochs": imitation.epochs,
-                 "batch_size": imitation.batch_size}, "algo.imitation")
-    require_positive({"lr": imitation.lr}, "algo.imitation")
-    require_range({"gamma": imitation.gamma}, "algo.imitation", 0.0, 1.0, low_open=True)
-    if imitation.optimizer not in OPTIMIZERS:
-        raise ConfigError(f"algo.imitation.optimizer must be one of {list(OPTIMIZERS)}, got {imitation.optimizer!r}")
     rl = dqn = every_steps = None
     if name == "sarl":
         rl = build(RLConfig, dict(cfg.algo.rl) | {"seed": seed}, "algo.rl")
-        require_int({"episodes": rl.episodes, "batch_size": rl.batch_size, "capacity": rl.capacity,
-                     "target_update_episodes": rl.target_update_episodes}, "algo.rl")
-        require_int({"batches_per_episode": rl.batches_per_episode, "epsilon_decay_episodes": rl.epsilon_decay_episodes,
-                     "checkpoint_every_episodes": rl.checkpoint_every_episodes,
-                     "log_every_episodes": rl.log_every_episodes, "torch_threads": rl.torch_threads},
-                    "algo.rl", minimum=0)
-        require_positive({"lr": rl.lr}, "algo.rl")
-        require_range({"epsilon_start": rl.epsilon_start, "epsilon_end": rl.epsilon_end}, "algo.rl", 0.0, 1.0)
-        require_range({"gamma": rl.gamma}, "algo.rl", 0.0, 1.0, low_open=True)
-        if rl.optimizer not in OPTIMIZERS:
-            raise ConfigError(f"algo.rl.optimizer must be one of {list(OPTIMIZERS)}, got {rl.optimizer!r}")
     else:
         from attention_rl.sb3_dqn import DQNConfig
 
         dqn_values = dict(cfg.algo.dqn)
         every_steps = dqn_values.pop("checkpoint_every_steps", 10_000)
+        require_int({"checkpoint_every_steps": every_steps}, "algo.dqn")
         dqn = build(DQNConfig, dqn_values | {"seed": seed}, "algo.dqn")
-        require_int({"total_timesteps": dqn.total_timesteps, "batch_size": dqn.batch_size,
-                     "checkpoint_every_steps": every_steps}, "algo.dqn")
-        require_int({"warm_start_q_episodes": dqn.warm_start_q_episodes}, "algo.dqn", minimum=0)
-        require_int({"warm_start_q_epochs": dqn.warm_start_q_epochs}, "algo.dqn")
-        require_positive({"warm_start_q_lr": dqn.warm_start_q_lr, "learning_rate": dqn.learning_rate,
-                          "warm_start_q_centered_weight": dqn.warm_start_q_centered_weight}, "algo.dqn")
     require_int({"every_episodes": cfg.eval.every_episodes, "val_episodes": cfg.eval.val_episodes,
                  "test_episodes": cfg.eval.test_episodes}, "eval")
     threads = cfg.get("num_threads", 1)
