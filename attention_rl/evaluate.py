@@ -26,7 +26,7 @@ Policy = Callable[[Any, Mapping[str, np.ndarray]], "int | np.ndarray"]
 
 @dataclass
 class EvalConfig:
-    """Mirrored by conf/ (evaluation part)."""
+    """Test or validation episodes (built by attention_rl.training from conf/stage1.yaml's ``eval``)."""
 
     episodes: int = 500
     seed: int = 0

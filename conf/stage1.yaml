@@ -1,11 +1,13 @@
 # Stage 1: human-human attention value network trained in the ORCA crowd, scorer frozen and exported.
 # python -m pipelines.stage1_rl [env=square_crossing] [algo=sb3_dqn] [preset=quick] [seed=1] [resume=true]
 defaults:
+  - schema/features   # attention_rl.features.FeatureSpec checks `features`
   - _self_
   - env: circle_crossing
   - algo: sarl
   - preset: paper
   - preset/stage1@_global_: ${preset}
+  - preset/stage1/algo@_global_: ${preset}_${algo}   # the preset's part for this algo
   - override hydra/launcher: parallel
 
 seed: 0                 # drives numpy, torch, the environment and its action space

@@ -1,6 +1,7 @@
 # Stage 2: Social-LSTM on ETH/UCY whose LSTM input also carries the frozen scorer's attention.
 # python -m pipelines.stage2_predict [data.fold=hotel] [predictor.fusion=none] [recipe=improved] [preset=quick] [seed=1]
 defaults:
+  - schema/train   # predictor.train.TrainConfig checks `train` (types, keys)
   - _self_
   - data: eth_ucy
   - predictor: social_lstm
@@ -21,7 +22,7 @@ scorer:                # the attention input (fusion=embed|weighted)
   path: null           # kind=trained: null = the scorer shipped with the project (attention_rl/assets/scorer.pt)
   seed: 0              # kind=random: the seed of its weights (fixed, not the run's seed)
   temperature: 1.0     # kind=distance: metres
-train:                 # mirrors predictor.train.TrainConfig (seed comes from the top-level `seed`)
+train:                 # predictor.train.TrainConfig (seed comes from the top-level `seed`)
   lr: 0.003
   rmsprop_alpha: 0.99
   epochs: 30

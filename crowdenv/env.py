@@ -90,7 +90,7 @@ def _check_range(name: str, value: Any) -> tuple[float, float]:
 
 @dataclass
 class EnvConfig:
-    """All environment settings; defaults are CrowdNav's (mirrored by conf/env/*.yaml).
+    """All environment settings; defaults are CrowdNav's (the schema of conf/env/, which sets them).
 
     Nested values may be plain YAML types: ``orca`` a dict, ``human_num`` and ranges lists.
     ``orca.time_step`` is always set to ``time_step`` (ORCA must plan for the step it is run at).

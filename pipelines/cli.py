@@ -22,11 +22,17 @@ import sys
 from typing import Any, Callable, NoReturn, TypeVar
 
 from hydra.errors import CompactHydraException
-from omegaconf.errors import GrammarParseError, InterpolationResolutionError
+from omegaconf.errors import (
+    ConfigKeyError,
+    GrammarParseError,
+    InterpolationResolutionError,
+    MissingMandatoryValue,
+    ValidationError,
+)
 
 from attention_rl.artifacts import ResumeError
 from attention_rl.scorer import ScorerFormatError
-from pipelines.config import UserError
+from pipelines.config import UserError, schema_error
 from predictor.api import ScorerMismatchError
 from predictor.data import DataFileError
 from predictor.train import CheckpointError
@@ -44,6 +50,7 @@ USER_ERRORS: tuple[type[BaseException], ...] = (
     FileNotFoundError, NotADirectoryError, IsADirectoryError, PermissionError,  # they name the path
     CompactHydraException,  # Hydra's composition: unknown key, config group option, override syntax
     InterpolationResolutionError, GrammarParseError,  # a ${...} in an override that does not resolve
+    ValidationError, ConfigKeyError, MissingMandatoryValue,  # a value or key refused by a schema (pipelines.schema)
 )
 
 _user_wants_tracebacks = False
@@ -51,6 +58,10 @@ _user_wants_tracebacks = False
 
 def one_line(error: BaseException) -> str:
     """The error's message on one line; for Hydra's errors without the search path, with the cause."""
+    # a schema's ValidationError/ConfigKeyError, bare or inside Hydra's exception (a UserError says it already)
+    refused = None if isinstance(error, UserError) else schema_error(error)
+    if refused is not None:
+        return str(refused)
     lines = [line.strip() for line in str(error).splitlines() if line.strip()]
     if isinstance(error, CompactHydraException):
         lines = lines[:next((i for i, line in enumerate(lines) if line.startswith("Config search path")),

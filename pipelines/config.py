@@ -52,9 +52,10 @@ def schema_error(error: BaseException) -> ConfigError | None:
     first = (str(error).strip().splitlines() or [type(error).__name__])[0].strip()
     if isinstance(error, (ConfigKeyError, ConfigAttributeError)):
         schema = getattr(error, "object_type", None)
-        valid = f"; valid keys: {', '.join(sorted(f.name for f in dataclasses.fields(schema)))}" \
-            if dataclasses.is_dataclass(schema) else ""
-        return ConfigError(f"unknown config key {key}{valid}")
+        if not dataclasses.is_dataclass(schema):
+            return None  # a node without a schema: Hydra's own message (it suggests +key=...) says it best
+        return ConfigError(f"unknown config key {key}; valid keys: "
+                           f"{', '.join(sorted(f.name for f in dataclasses.fields(schema)))}")
     kind = next((text for name, text in OMEGACONF_KINDS.items() if first.endswith(f"converted to {name}")), None)
     if isinstance(error, ValidationError) and kind is not None:
         return ConfigError(f"{key} must be {kind}, got {error.value!r}")

@@ -23,6 +23,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from pipelines.cli import hydra_task, run_command
+from pipelines.schema import register
 from pipelines.config import ConfigError, build, code_revision, require_int, seed_everything, set_threads
 from pipelines.stage2_predict import json_ready, write_json
 from predictor.data import DataConfig, WindowSet, load_split, resolve_data_root
@@ -103,6 +104,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
              record["n_trajectories"], record["ade"], record["fde"], base["constant_velocity"]["ade"],
              base["constant_velocity"]["fde"], base["linear"]["ade"], base["linear"]["fde"], run_dir / "metrics.json")
     return record
+
+
+register("evaluate")  # the config groups' schemas, before Hydra composes
 
 
 @hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")

@@ -21,6 +21,7 @@ import hydra
 from omegaconf import DictConfig
 
 from pipelines.cli import hydra_task, run_command
+from pipelines.schema import register
 from pipelines.config import ConfigError, build, set_threads
 from predictor.own_data import FilesConfig
 
@@ -128,6 +129,9 @@ def run(cfg: DictConfig):
         else:
             log.warning("plot=true but nothing was predicted: no plot")
     return result
+
+
+register("predict")  # the config groups' schemas, before Hydra composes
 
 
 @hydra.main(config_path="../conf", config_name="predict", version_base="1.3")

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from pipelines.cli import run_command
-from pipelines.config import UserError, repo_root
+from pipelines.config import ConfigError, UserError, repo_root, schema_error
 
 STAGES = {"stage1": "pipelines.stage1_rl", "stage2": "pipelines.stage2_predict"}
 BASE_OVERRIDES = ["preset=quick"]
@@ -35,9 +35,18 @@ def compose_stage(stage: str, overrides: list[str]) -> Any:
     from hydra.core.global_hydra import GlobalHydra
     from hydra.core.hydra_config import HydraConfig
 
+    from pipelines.schema import register
+
+    register(stage)
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(repo_root() / "conf"), version_base="1.3"):
-        cfg = compose(config_name=stage, overrides=overrides, return_hydra_config=True)
+        try:
+            cfg = compose(config_name=stage, overrides=overrides, return_hydra_config=True)
+        except Exception as error:  # a value or key a schema refuses: the same message as the commands give
+            refused = schema_error(error)
+            if refused is None:
+                raise
+            raise refused from error
     HydraConfig.instance().set_config(cfg)
     return cfg
 
@@ -65,6 +74,8 @@ def route_overrides(args: list[str]) -> tuple[dict[str, list[str]], Path]:
                 accepted.append(stage)
             except HydraException as error:
                 reasons.append(f"{stage}: {str(error).splitlines()[0]}")
+            except ConfigError as error:  # the stage's schema holds the key and refuses the value
+                raise UserError(f"stage {stage[-1]}: {error}") from error
         if not accepted:
             raise UserError(f"override {arg!r} fits neither stage ({'; '.join(reasons)})")
         for stage in accepted:

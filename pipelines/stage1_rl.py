@@ -54,8 +54,11 @@ from attention_rl.training import (  # noqa: F401 (the loop's names, re-exported
 from crowdenv.env import EnvConfig
 from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, code_revision, require_int
+from pipelines.schema import register
 
 log = logging.getLogger("stage1")
+
+register("stage1")  # the config groups' schemas, before Hydra composes
 
 
 def settings_from_config(cfg: DictConfig) -> Stage1Settings:

@@ -24,6 +24,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from pipelines.cli import hydra_task, run_command
+from pipelines.schema import register
 from pipelines.config import ConfigError, build, code_revision, repo_root, require_positive, seed_everything
 from predictor.data import ALL_SCENES, DataConfig, WindowSet, load_split
 from predictor.evaluation import BASELINES, evaluation_record, model_metrics
@@ -304,6 +305,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
              settings.data.fold, record["ade"], record["fde"], base["constant_velocity"]["ade"],
              base["constant_velocity"]["fde"])
     return record
+
+
+register("stage2")  # the config groups' schemas, before Hydra composes
 
 
 @hydra.main(config_path="../conf", config_name="stage2", version_base="1.3")

@@ -75,7 +75,8 @@ def _is_int(value: object) -> bool:
 
 @dataclass
 class DataConfig:
-    """Where the data is and how windows are cut (mirrored by conf/data/*.yaml)."""
+    """Where the data is and how windows are cut (conf/data/eth_ucy.yaml and synthetic.yaml set them; this
+    class is their schema, pipelines.schema)."""
 
     root: str | None = None
     fold: str = "eth"

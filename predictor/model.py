@@ -41,7 +41,7 @@ SAMPLINGS = ("step", "trajectory")
 
 @dataclass
 class ModelConfig:
-    """Paper's sizes as defaults; mirrored by conf/predictor YAML."""
+    """Paper's sizes as defaults; the schema of conf/predictor/social_lstm.yaml (pipelines.schema)."""
 
     fusion: str = "embed"  # embed | weighted | none
     embedding_dim: int = 64  # position / social / attention embeddings

@@ -44,7 +44,8 @@ DENOMINATOR_EPS = 1e-12  # |third homogeneous coordinate| below this: the point 
 
 @dataclass
 class FilesConfig:
-    """Reading and windowing options for your own files (mirrored by conf/data/files.yaml)."""
+    """Reading and windowing options for your own files (conf/data/files.yaml sets them; this class is the
+    schema, pipelines.schema)."""
 
     dir: str | None = None  # folder whose files matching ``patterns`` are evaluated
     patterns: Sequence[str] = ("*.txt", "*.csv")
@@ -54,8 +55,8 @@ class FilesConfig:
     min_peds: int = 2  # evaluation windows: Social GAN's rule, as on ETH/UCY
     delimiter: str = "auto"  # auto | tab | space | whitespace | comma | one character
     frame_step: int | None = None  # keep frames first + k * frame_step (null = all frames)
-    frame_dt: float | None = None  # seconds per frame id unit (needed by resample_dt); "1/30" allowed
-    resample_dt: float | None = None  # resample every track to this step (seconds) by interpolation
+    frame_dt: float | str | None = None  # seconds per frame id unit (needed by resample_dt); "1/30" allowed
+    resample_dt: float | str | None = None  # resample every track to this step (seconds); "1/30" allowed
     homography: str | None = None  # path of a 3x3 matrix: world = H @ [x, y, 1] / third coordinate
 
     def __post_init__(self) -> None:

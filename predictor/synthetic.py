@@ -32,7 +32,7 @@ MANIFEST = "synthetic.json"
 
 @dataclass
 class SyntheticConfig:
-    """How the synthetic recordings are simulated (mirrored by conf/data/synthetic.yaml)."""
+    """How the synthetic recordings are simulated (the schema of conf/data/synthetic.yaml's ``synthetic``)."""
 
     scenarios: tuple[str, ...] = SCENARIOS  # scene b of a file uses scenarios[b % len]
     scenes_per_file: int = 8

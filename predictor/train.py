@@ -73,7 +73,8 @@ _CHECKPOINT_KEYS = ("format_version", "model_config", "model")
 
 @dataclass
 class TrainConfig:
-    """Alahi et al.'s optimiser settings as defaults; mirrored by conf/ YAML. Dropout is a model
+    """Alahi et al.'s optimiser settings as defaults; the schema of conf/stage2.yaml's ``train`` (the recipes
+    set the rest; pipelines.schema). Dropout is a model
     setting (``ModelConfig.dropout``)."""
 
     lr: float = 0.003

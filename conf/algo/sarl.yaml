@@ -1,15 +1,11 @@
 # SARL-style value network: imitation of ORCA, then epsilon-greedy RL with one-step look-ahead.
-# Mirrors attention_rl.imitation.ImitationConfig and attention_rl.rl.RLConfig (seed: top-level `seed`).
+# Schemas: attention_rl.imitation.ImitationConfig and attention_rl.rl.RLConfig (seed: the top-level `seed`).
+defaults:
+  - /schema/algo/sarl
+  - imitation: default
+  - _self_
+
 name: sarl
-imitation:
-  episodes: 3000        # ORCA demonstrations (ego radius + env.demo_safety_space)
-  epochs: 50
-  lr: 0.001             # the issue says 0.01: with Adam that kills every ReLU of the attention MLP (uniform weights)
-  optimizer: adam
-  momentum: 0.9
-  batch_size: 100
-  gamma: 0.9
-  log_every_epochs: 1
 rl:
   episodes: 10000
   epsilon_start: 0.5

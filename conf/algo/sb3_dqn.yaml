@@ -1,15 +1,11 @@
 # Stable-Baselines3 DQN with the attention features extractor, warm-started from imitation.
-# Mirrors attention_rl.imitation.ImitationConfig and attention_rl.sb3_dqn.DQNConfig.
+# Schemas: attention_rl.imitation.ImitationConfig and attention_rl.sb3_dqn.DQNConfig (seed: the top-level `seed`).
+defaults:
+  - /schema/algo/sb3_dqn
+  - imitation: default
+  - _self_
+
 name: sb3_dqn
-imitation:
-  episodes: 3000
-  epochs: 50
-  lr: 0.001             # the issue says 0.01: with Adam that kills every ReLU of the attention MLP (uniform weights)
-  optimizer: adam
-  momentum: 0.9
-  batch_size: 100
-  gamma: 0.9
-  log_every_epochs: 1
 dqn:
   total_timesteps: 200000
   learning_rate: 0.001

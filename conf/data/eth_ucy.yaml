@@ -1,4 +1,8 @@
-# ETH/UCY in meters at 2.5 fps (mirrors predictor.data.DataConfig).
+# ETH/UCY in meters at 2.5 fps (schema: predictor.data.DataConfig).
+defaults:
+  - /schema/data/eth_ucy
+  - _self_
+
 name: eth_ucy
 root: null             # null = $ETH_UCY_ROOT, else the md5-checked copy shipped in predictor/datasets/eth_ucy
 fold: eth              # eth | hotel | univ | zara1 | zara2 (leave-one-scene-out) | all (every scene, for own data)

@@ -1,5 +1,9 @@
-# Your own recordings (mirrors predictor.own_data.FilesConfig): every file of `dir` matching `patterns`,
+# Your own recordings (schema: predictor.own_data.FilesConfig): every file of `dir` matching `patterns`,
 # rows `frame ped x y` (meters after `homography`), windows cut by the same rule as ETH/UCY.
+defaults:
+  - /schema/data/files
+  - _self_
+
 name: files
 dir: null              # the folder of your files (required by pipelines.evaluate)
 patterns: ["*.txt", "*.csv"]

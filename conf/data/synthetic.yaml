@@ -1,4 +1,9 @@
-# Trajectories simulated by ORCA in the same file layout as ETH/UCY, so the pipeline runs without it.
+# Trajectories simulated by ORCA in the same file layout as ETH/UCY, so the pipeline runs without it
+# (schemas: predictor.data.DataConfig, predictor.synthetic.SyntheticConfig).
+defaults:
+  - /schema/data/synthetic
+  - _self_
+
 name: synthetic
 root: ${hydra:runtime.cwd}/.cache/synthetic   # generated here on first use (kept, keyed by its config)
 fold: eth
@@ -8,7 +13,7 @@ dt: 0.4
 frame_step: null
 min_peds: 2
 cache_dir: ${hydra:runtime.cwd}/.cache/windows
-synthetic:             # mirrors predictor.synthetic.SyntheticConfig
+synthetic:             # predictor.synthetic.SyntheticConfig (its other fields keep their defaults)
   scenes_per_file: 8
   humans_per_scene: 6
   circle_radius: 6.0

@@ -1,4 +1,8 @@
-# DESIGN.md's Social-LSTM (mirrors predictor.model.ModelConfig); fusion: embed (paper) | weighted | none.
+# DESIGN.md's Social-LSTM (schema: predictor.model.ModelConfig); fusion: embed (paper) | weighted | none.
+defaults:
+  - /schema/predictor/social_lstm
+  - _self_
+
 name: social_lstm
 fusion: embed
 embedding_dim: 64

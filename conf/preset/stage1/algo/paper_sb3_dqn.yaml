@@ -1,0 +1,3 @@
+# @package _global_
+# The paper preset keeps conf/algo/sb3_dqn.yaml as it stands.
+{}

@@ -1,0 +1,10 @@
+# @package _global_
+# The quick preset's RL schedule for algo=sarl.
+algo:
+  rl:
+    episodes: 40
+    epsilon_decay_episodes: 20
+    batches_per_episode: 20
+    target_update_episodes: 10
+    log_every_episodes: 5
+    checkpoint_every_episodes: 10
