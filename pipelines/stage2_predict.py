@@ -187,9 +187,10 @@ def json_ready(value: Any) -> Any:
 
 
 # Config keys that say where and how a run ran, not what it computes: a sweep re-run on another machine (another
-# checkout path, thread count or device) still recognises its finished runs.
+# checkout path, thread count or device) still recognises its finished runs. The caches (data.cache_dir,
+# train.attention_cache_dir) are keyed by their contents, so where they lie changes no result.
 MACHINE_KEYS = ("resume", "train.progress_bar", "train.attention_cache_dir", "train.num_threads", "train.device",
-                "eval.plots", "eval.trajectory_plots", "data.root")
+                "eval.plots", "eval.trajectory_plots", "data.root", "data.cache_dir")
 
 
 def _result_config(config: dict[str, Any]) -> dict[str, Any]:
@@ -216,11 +217,33 @@ def finished_record(run_dir: Path, cfg: DictConfig) -> dict[str, Any] | None:
     except json.JSONDecodeError:
         return None  # written atomically, so only a foreign file; the run is redone and overwrites it
     now = json.loads(json.dumps(json_ready(OmegaConf.to_container(cfg, resolve=True)), default=str))
-    then = dict(record.get("config") or {})
+    then = with_schema_defaults(dict(record.get("config") or {}), cfg)
     if _result_config(then) != _result_config(now):
         raise ConfigError(f"resume=true: {path} holds a finished run of another config; use another "
                           f"hydra.run.dir (or delete it to redo the run)")
     return record
+
+
+def with_schema_defaults(saved: dict[str, Any], cfg: DictConfig) -> dict[str, Any]:
+    """``saved`` (a run's recorded config) with the keys it lacks that ``cfg``'s schemas define, at the
+    schema's default: a run recorded before a dataclass field entered the job config (``train.nll_weight``
+    under recipe=paper, the synthetic data's simulation settings) ran with that field's default."""
+    out = json.loads(json.dumps(saved))
+
+    def fill(node: Any, record: dict[str, Any]) -> None:
+        for key in node:
+            child = node._get_node(key)
+            if not isinstance(child, DictConfig) or not isinstance(record.get(key), dict):
+                continue
+            schema = OmegaConf.get_type(child)
+            if dataclasses.is_dataclass(schema):
+                defaults = json.loads(json.dumps(OmegaConf.to_container(OmegaConf.structured(schema))))
+                for name, value in defaults.items():
+                    record[key].setdefault(name, value)
+            fill(child, record[key])
+
+    fill(cfg, out)
+    return out
 
 
 def _device_name(settings: Stage2Settings) -> str:
