@@ -7,7 +7,9 @@ Hydra's ConfigStore under ``schema/``; the YAML of a group names it first in its
 mistyped value or an unknown key is refused while Hydra composes, and the ranges are checked by the
 dataclass's ``__post_init__`` when :func:`pipelines.config.build` makes it.
 
-Fields that a pipeline sets itself (``seed``, from the top-level ``seed``) are left out of the schemas.
+Every other field is in the job config, at the dataclass's default unless a YAML or override sets it, so
+``--cfg job`` and a run's recorded config show all the values a run used. Fields that a pipeline sets
+itself (``seed``, from the top-level ``seed``) are left out of the schemas.
 """
 
 from __future__ import annotations
@@ -71,32 +73,58 @@ _SCHEMAS: dict[tuple, type] = {}
 
 
 def schema_of(cls: type, drop: tuple[str, ...] = INJECTED,
-              extra: tuple[tuple[str, Any, Any], ...] = ()) -> type:
+              extra: tuple[tuple[str, Any, Any], ...] = (), name: str | None = None) -> type:
     """A dataclass with ``cls``'s fields (less ``drop``, plus ``extra`` (name, type, default)) that
-    OmegaConf can type-check; it only checks types, ``cls`` itself checks the values."""
+    OmegaConf can type-check; it only checks types, ``cls`` itself checks the values.
+
+    It is an attribute ``name`` of this module, so a composed config pickles (a launcher sends each job
+    its config; cloudpickle would otherwise copy the class by value and lose dataclasses.MISSING)."""
     key = (cls, drop, extra)
     if key not in _SCHEMAS:
+        name = name or f"{cls.__name__}Schema"
         hints = typing.get_type_hints(cls)
         fields: list[tuple[str, Any, dataclasses.Field]] = []
         for f in dataclasses.fields(cls):
             if f.init and f.name not in drop:
                 fields.append((f.name, omegaconf_type(hints[f.name]), _default(f, hints[f.name])))
-        for name, hint, default in extra:
-            fields.append((name, hint, dataclasses.field(default_factory=hint) if dataclasses.is_dataclass(hint)
+        for key_name, hint, default in extra:
+            nested = dataclasses.is_dataclass(hint)
+            fields.append((key_name, hint, dataclasses.field(default_factory=hint) if nested
                            else dataclasses.field(default=default)))
-        _SCHEMAS[key] = dataclasses.make_dataclass(f"{cls.__name__}Schema", fields)
+        _SCHEMAS[key] = _publish(dataclasses.make_dataclass(name, fields))
     return _SCHEMAS[key]
+
+
+def _publish(schema: type) -> type:
+    schema.__module__ = __name__
+    if globals().get(schema.__name__, schema) is not schema:
+        raise RuntimeError(f"two schemas named {schema.__name__}")
+    globals()[schema.__name__] = schema
+    return schema
+
+
+def __getattr__(name: str) -> Any:
+    """A schema class looked up by a process that unpickles a config before registering (a sweep's job)."""
+    if not name.endswith("Schema"):  # __path__ and the like: the import machinery asks
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    for build in (register_stage2, register_stage1):
+        build()
+        if name in globals():
+            return globals()[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def group_schema(name: str, parts: dict[str, type | tuple[Any, Any]]) -> type:
     """A group's node: ``parts`` maps a key to a schema (a nested node) or to (type, default)."""
-    fields = []
-    for key, part in parts.items():
-        if isinstance(part, tuple):
-            fields.append((key, part[0], dataclasses.field(default=part[1])))
-        else:
-            fields.append((key, part, dataclasses.field(default_factory=part)))
-    return dataclasses.make_dataclass(name, fields)
+    if ("group", name) not in _SCHEMAS:
+        fields = []
+        for key, part in parts.items():
+            if isinstance(part, tuple):
+                fields.append((key, part[0], dataclasses.field(default=part[1])))
+            else:
+                fields.append((key, part, dataclasses.field(default_factory=part)))
+        _SCHEMAS["group", name] = _publish(dataclasses.make_dataclass(name, fields))
+    return _SCHEMAS["group", name]
 
 
 def store(path: str, package: str, node: type) -> None:
@@ -120,24 +148,28 @@ def register_stage1() -> None:
     store("algo/sb3_dqn", "algo", group_schema("Sb3DqnSchema", {
         "name": (str, "sb3_dqn"), "imitation": imitation,
         # how often the pipeline saves the SB3 model (not an SB3 setting, so not in DQNConfig)
-        "dqn": schema_of(DQNConfig, extra=(("checkpoint_every_steps", int, 10_000),))}))
+        "dqn": schema_of(DQNConfig, extra=(("checkpoint_every_steps", int, 10_000),), name="DqnSchema")}))
     store("features", "features", schema_of(FeatureSpec))
 
 
 def register_stage2() -> None:
-    """data/, predictor/ and the top-level ``train`` of conf/stage2.yaml (also evaluate's and predict's data)."""
+    """data/, predictor/ and conf/stage2.yaml's ``train`` (evaluate and predict use data/files)."""
     from predictor.data import DataConfig
     from predictor.model import ModelConfig
     from predictor.own_data import FilesConfig
     from predictor.synthetic import SyntheticConfig
     from predictor.train import TrainConfig
 
-    name = (("name", str, "eth_ucy"),)
-    store("data/eth_ucy", "data", schema_of(DataConfig, extra=name))
-    store("data/synthetic", "data", schema_of(DataConfig, extra=(("name", str, "synthetic"),
-                                                                 ("synthetic", schema_of(SyntheticConfig, drop=()), None))))
-    store("data/files", "data", schema_of(FilesConfig, extra=(("name", str, "files"),)))
-    store("predictor/social_lstm", "predictor", schema_of(ModelConfig, extra=(("name", str, "social_lstm"),)))
+    store("data/eth_ucy", "data",
+          schema_of(DataConfig, extra=(("name", str, "eth_ucy"),), name="EthUcyDataSchema"))
+    synthetic = schema_of(SyntheticConfig, drop=())  # its `seed` is the simulation's own
+    store("data/synthetic", "data",
+          schema_of(DataConfig, extra=(("name", str, "synthetic"), ("synthetic", synthetic, None)),
+                    name="SyntheticDataSchema"))
+    store("data/files", "data",
+          schema_of(FilesConfig, extra=(("name", str, "files"),), name="FilesDataSchema"))
+    store("predictor/social_lstm", "predictor",
+          schema_of(ModelConfig, extra=(("name", str, "social_lstm"),), name="SocialLstmSchema"))
     store("train", "train", schema_of(TrainConfig))
 
 

@@ -80,3 +80,19 @@ def test_the_quick_preset_sets_only_its_algo_part(compose):
     assert "dqn" not in sarl.algo and sarl.algo.rl.episodes == 40
     assert "rl" not in dqn.algo and dqn.algo.dqn.total_timesteps == 1500
     assert sarl.algo.imitation.episodes == dqn.algo.imitation.episodes == 60
+
+
+def test_a_composed_config_unpickles_in_a_fresh_process(compose):
+    """A launcher (submitit, joblib) sends each job its config; the schema classes go by reference."""
+    import subprocess
+    import sys
+
+    import cloudpickle
+
+    code = ("import pickle, sys; from omegaconf import OmegaConf; cfg = pickle.load(sys.stdin.buffer); "
+            "print(OmegaConf.get_type(cfg.data).__name__, OmegaConf.structured(OmegaConf.get_type(cfg.data)).name)")
+    cfg = compose("stage2", ["data=synthetic", "predictor=constant_velocity"])
+    done = subprocess.run([sys.executable, "-c", code], input=cloudpickle.dumps(cfg), capture_output=True,
+                          cwd=REPO, timeout=120)
+    assert done.returncode == 0, done.stderr.decode()[-2000:]
+    assert done.stdout.decode().split() == ["SyntheticDataSchema", "synthetic"]
