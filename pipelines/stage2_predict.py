@@ -188,7 +188,7 @@ def json_ready(value: Any) -> Any:
 # Config keys that say where and how a run ran, not what it computes: a sweep re-run on another machine (another
 # checkout path, thread count or device) still recognises its finished runs.
 MACHINE_KEYS = ("resume", "train.progress_bar", "train.attention_cache_dir", "train.num_threads", "train.device",
-                "eval.plots", "eval.trajectory_plots", "data.root")
+                "eval.plots", "eval.trajectory_plots", "data.root", "data.cache_dir")
 
 
 def _result_config(config: dict[str, Any]) -> dict[str, Any]:
