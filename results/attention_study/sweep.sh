@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # The attention study's two sweeps (results/README.md). Run it from a git worktree of the study commit:
 #
-#   git worktree add --detach ../study 1af2548 && bash results/attention_study/sweep.sh ../study
+#   git worktree add --detach ../study 328c264 && bash results/attention_study/sweep.sh ../study
+#
+# (328c264 = the study commit 1af2548 plus one machine-local key, data.cache_dir, in the list of keys a re-run
+# ignores when it recognises a finished run; nothing it computes differs. The first runs were made by 1af2548.)
 #
 # Runs land in THIS checkout's results/attention_study/runs/<cell>/<fold>_seed<seed>/; a finished run
 # (metrics.json there, committed or not) is skipped, an unfinished one resumes from its last checkpoint.
