@@ -25,6 +25,7 @@ from torch import Tensor
 
 from attention_rl.features import FeatureSpec
 from attention_rl.networks import masked_softmax
+from attention_rl.scorer import attention_inputs
 
 
 class DistanceScorer:
@@ -61,20 +62,10 @@ class DistanceScorer:
         """Weights (T, P, P) like ``FrozenScorer.attention``: row i over its present neighbours (sum 1;
         0 on the diagonal, for absent pedestrians and for a pedestrian alone). Velocities and headings
         are accepted for the interface and not used."""
-        pos = torch.as_tensor(positions, dtype=torch.float32, device=self._device)
-        single = pos.ndim == 2
-        if single:
-            pos = pos[None]
-        if pos.ndim != 3 or pos.shape[-1] != 2:
-            raise ValueError(f"positions must be (T, P, 2), got {tuple(pos.shape)}")
+        pos, _, pres, rad, _, single = attention_inputs(self._device, positions, velocities, present, radii)
         T, P = pos.shape[:2]
-        pres = torch.as_tensor(present, dtype=torch.bool, device=self._device)
-        pres = pres.expand(T, P) if pres.ndim == 1 else pres.reshape(T, P)
-        if radii is None:
-            rad = pos.new_full((T, P), self.spec.default_radius)
-        else:
-            rad = torch.as_tensor(radii, dtype=torch.float32, device=self._device)
-            rad = rad.expand(T, P) if rad.ndim == 1 else rad.reshape(T, P)
+        pres = pres.to(torch.bool)
+        rad = pos.new_full((T, P), self.spec.default_radius) if rad is None else rad.to(torch.float32)
         gap = torch.linalg.vector_norm(pos[:, None, :, :] - pos[:, :, None, :], dim=-1)  # [t, i, j]
         gap = gap - rad[:, :, None] - rad[:, None, :]
         eye = torch.eye(P, dtype=torch.bool, device=self._device)

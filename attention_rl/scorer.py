@@ -105,6 +105,35 @@ def _check_spec(file_spec: dict, expected: FeatureSpec) -> None:
         raise ScorerFormatError(f"feature_spec has unknown fields {extra}")
 
 
+def attention_inputs(device: torch.device, positions: Any, velocities: Any, present: Any, radii: Any = None,
+                     headings: Any = None) -> tuple[Tensor, Tensor | None, Tensor, Tensor | None, Tensor | None, bool]:
+    """A scorer's ``attention`` arguments as tensors on ``device``: positions (T, P, 2) float32 (one frame
+    (P, 2) becomes T = 1), velocities (T, P, 2), present (T, P), radii and headings (T, P) (a per-pedestrian
+    (P,) value holds for every frame; None stays None), and whether a single frame was given. A wrong shape
+    is refused naming the argument."""
+    pos = torch.as_tensor(np.asarray(positions) if not isinstance(positions, Tensor) else positions,
+                          device=device, dtype=torch.float32)
+    single = pos.ndim == 2
+    if single:
+        pos = pos[None]
+    if pos.ndim != 3 or pos.shape[-1] != 2:
+        raise ValueError(f"positions must be (T, P, 2), got {tuple(pos.shape)}")
+    T, P = pos.shape[:2]
+
+    def frames(x: Any, name: str, tail: tuple[int, ...]) -> Tensor | None:
+        if x is None:
+            return None
+        t = torch.as_tensor(np.asarray(x) if not isinstance(x, Tensor) else x, device=device)
+        if t.ndim == len(tail) + 1:  # one value per pedestrian (or the single frame): all frames
+            t = t[None].expand(T, *t.shape)
+        if tuple(t.shape) != (T, P, *tail):
+            raise ValueError(f"{name} must be {(T, P, *tail)} (T frames, P pedestrians), got {tuple(t.shape)}")
+        return t
+
+    return (pos, frames(velocities, "velocities", (2,)), frames(present, "present", ()),
+            frames(radii, "radii", ()), frames(headings, "headings", ()), single)
+
+
 class FrozenScorer:
     """Attention weights of a frozen scorer on whole scenes (no grad, eval mode)."""
 
@@ -145,31 +174,9 @@ class FrozenScorer:
         logits being 0 outside the mask. All frames are computed vectorised, in chunks of frames
         so that memory stays bounded (PAIRS_PER_CHUNK rows at a time).
         """
-        dev = self.device
-        pos = torch.as_tensor(np.asarray(positions) if not isinstance(positions, Tensor) else positions,
-                              device=dev, dtype=torch.float32)
-        single = pos.ndim == 2
-        if single:
-            pos = pos[None]
-        if pos.ndim != 3 or pos.shape[-1] != 2:
-            raise ValueError(f"positions must be (T, P, 2), got {tuple(pos.shape)}")
+        pos, vel, pres, rad, head, single = attention_inputs(self.device, positions, velocities, present, radii,
+                                                             headings)
         T, P = pos.shape[:2]
-
-        def frames(x: Any, name: str, tail: tuple[int, ...]) -> Tensor | None:
-            if x is None:
-                return None
-            t = torch.as_tensor(np.asarray(x) if not isinstance(x, Tensor) else x, device=dev)
-            if t.ndim == len(tail) + 1:  # one value per pedestrian (or the single frame): all frames
-                t = t[None].expand(T, *t.shape)
-            if tuple(t.shape) != (T, P, *tail):
-                raise ValueError(f"{name} must be {(T, P, *tail)} (T frames, P pedestrians), "
-                                 f"got {tuple(t.shape)}")
-            return t
-
-        vel = frames(velocities, "velocities", (2,))
-        pres = frames(present, "present", ())
-        rad = frames(radii, "radii", ())
-        head = frames(headings, "headings", ())
         step = max(1, PAIRS_PER_CHUNK // max(1, P * P))
         w_out, l_out = [], []
         for a in range(0, T, step):
