@@ -23,9 +23,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from attention_rl.features import FeatureSpec
+from attention_rl.features import FeatureSpec, nearest_order
 from attention_rl.networks import masked_softmax
-from attention_rl.scorer import attention_inputs
+from attention_rl.scorer import attention_inputs, check_nearest_k
 
 
 class DistanceScorer:
@@ -39,6 +39,17 @@ class DistanceScorer:
         self.source: dict[str, Any] = {"kind": "distance", "temperature": self.temperature}
         self.provenance: dict[str, Any] = dict(self.source)
         self._device = torch.device("cpu")
+        self.nearest_k: int | None = None
+
+    def restrict(self, nearest_k: int | None) -> "DistanceScorer":
+        """Weights over each target's ``nearest_k`` nearest neighbours only (None: all), as the frozen
+        scorer's ``restrict``."""
+        self.nearest_k = check_nearest_k(nearest_k)
+        self.source = {"kind": "distance", "temperature": self.temperature}
+        if self.nearest_k is not None:
+            self.source["nearest_k"] = self.nearest_k
+        self.provenance = dict(self.source)
+        return self
 
     @property
     def device(self) -> torch.device:
@@ -50,8 +61,11 @@ class DistanceScorer:
 
     def fingerprint(self) -> str:
         """What the weights depend on: the rule, its temperature and the feature spec's radius."""
-        blob = json.dumps({"kind": "distance", "temperature": self.temperature,
-                           "default_radius": self.spec.default_radius}, sort_keys=True)
+        what: dict[str, Any] = {"kind": "distance", "temperature": self.temperature,
+                                "default_radius": self.spec.default_radius}
+        if self.nearest_k is not None:  # absent when unset: fingerprints of earlier runs stay valid
+            what["nearest_k"] = self.nearest_k
+        blob = json.dumps(what, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()
 
     @torch.no_grad()
@@ -70,6 +84,9 @@ class DistanceScorer:
         gap = gap - rad[:, :, None] - rad[:, None, :]
         eye = torch.eye(P, dtype=torch.bool, device=self._device)
         mask = pres[:, :, None] & pres[:, None, :] & ~eye
+        if self.nearest_k is not None:
+            order = nearest_order(gap, mask, self.nearest_k)
+            mask = torch.zeros_like(mask).scatter_(-1, order, mask.gather(-1, order))
         logits = torch.where(mask, -gap / self.temperature, torch.zeros_like(gap))
         weights = masked_softmax(logits, mask)
         if single:

@@ -433,3 +433,39 @@ def last_headings(
     else:
         init = torch.broadcast_to(_as_float(initial, "initial", vel.device)[..., None, :], angle.shape)
     return torch.where(last >= 0, filled, init)
+
+
+DISTANCE_COLUMN = 5  # pair_feats[..., 5] = |p_j - p_i| - r_i - r_j, the distance between the circles
+
+
+def nearest_order(distance: Tensor, mask: Tensor, k: int) -> Tensor:
+    """Indices (..., Q, min(k, P)) of each target's k nearest neighbours among ``mask`` (..., Q, P) by
+    ``distance`` (..., Q, P), nearest first, ties to the lower index (a stable sort). Slots beyond a
+    target's present neighbours point at masked pairs (``mask.gather`` tells which).
+
+    The one rule of "who a target attends to" when attention is limited to its k nearest: stage 1 trains
+    the scorer on crowds of a few humans, while an ETH/UCY frame can hold fifty."""
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        raise ValueError(f"nearest k must be an int >= 1, got {k!r}")
+    if distance.shape != mask.shape:
+        raise ValueError(f"distance shape {tuple(distance.shape)} != mask shape {tuple(mask.shape)}")
+    far = torch.full((), float("inf"), dtype=distance.dtype, device=distance.device)
+    keyed = torch.where(mask, distance, far)
+    return torch.sort(keyed, dim=-1, stable=True).indices[..., : min(k, mask.shape[-1])]
+
+
+def nearest_neighbours(features: Features, k: int) -> tuple[Features, Tensor]:
+    """``features`` reduced to each target's k nearest present neighbours (:func:`nearest_order` on the
+    distance between the circles): every per-pair field becomes (..., Q, k') with k' = min(k, P), the
+    maps per pair; and the indices (..., Q, k') of those neighbours among the P pedestrians. Slots past a
+    target's neighbours are masked (and their features are 0, as everywhere outside the mask)."""
+    mask = features.pair_mask
+    order = nearest_order(features.pair_feats[..., DISTANCE_COLUMN], mask, k)
+
+    def take(t: Tensor) -> Tensor:
+        t = t.expand(*mask.shape, t.shape[-1])  # maps by neighbour (..., 1, P, m) -> per pair, as a view
+        return torch.gather(t, -2, order[..., None].expand(*order.shape, t.shape[-1]))
+
+    kept = mask.gather(-1, order)
+    maps = take(features.maps) * kept[..., None].to(features.maps.dtype)
+    return Features(features.self_feats, take(features.pair_feats), maps, kept, features.goal_feats), order

@@ -23,7 +23,7 @@ import torch
 from torch import Tensor, nn
 
 from attention_rl.artifacts import atomic_torch_save, check_header, checked_torch_load  # noqa: F401 (re-exported)
-from attention_rl.features import FeatureSpec, frame_features
+from attention_rl.features import FeatureSpec, frame_features, nearest_neighbours
 from attention_rl.networks import AttentionScorer, ValueNetwork
 
 FORMAT_VERSION = 1
@@ -146,6 +146,17 @@ class FrozenScorer:
         self.provenance: dict = dict(provenance or {})
         # how to build this scorer again (:func:`build_scorer`): stage 2 checkpoints keep it
         self.source: dict[str, Any] = dict(source or {"kind": "trained", "path": None})
+        self.nearest_k: int | None = None  # attend to the k nearest neighbours only (:meth:`restrict`)
+
+    def restrict(self, nearest_k: int | None) -> "FrozenScorer":
+        """Attend to each target's ``nearest_k`` nearest present neighbours only (None: all of them).
+        The others get weight 0 and do not enter the softmax or the mean embedding of the attention
+        MLP, as in stage 1's small crowds; it also bounds the scorer's cost per target."""
+        self.nearest_k = check_nearest_k(nearest_k)
+        self.source = {k: v for k, v in self.source.items() if k != "nearest_k"}
+        if self.nearest_k is not None:
+            self.source["nearest_k"] = self.nearest_k
+        return self
 
     @property
     def device(self) -> torch.device:
@@ -171,7 +182,8 @@ class FrozenScorer:
         positions, velocities (T, P, 2) (or one frame (P, 2)); present (T, P); radii (P,) or (T, P)
         or None (= spec.default_radius); headings (T, P) radians for pedestrians standing still
         (see ``features.last_headings``). With ``return_logits`` returns (weights, logits), the
-        logits being 0 outside the mask. All frames are computed vectorised, in chunks of frames
+        logits being 0 outside the mask. With ``nearest_k`` (:meth:`restrict`) only each target's k
+        nearest neighbours get weights. All frames are computed vectorised, in chunks of frames
         so that memory stays bounded (PAIRS_PER_CHUNK rows at a time).
         """
         pos, vel, pres, rad, head, single = attention_inputs(self.device, positions, velocities, present, radii,
@@ -184,7 +196,14 @@ class FrozenScorer:
             feats = frame_features(pos[sl], vel[sl], None if rad is None else rad[sl], pres[sl],
                                    headings=None if head is None else head[sl], spec=self.spec,
                                    maps_by_neighbour=True)
-            w, logit = self.scorer.weights_and_logits(feats)
+            if self.nearest_k is None:
+                w, logit = self.scorer.weights_and_logits(feats)
+            else:
+                near, order = nearest_neighbours(feats, self.nearest_k)
+                w_near, logit_near = self.scorer.weights_and_logits(near)
+                # back to (t, P, P): order is part of a permutation (no index twice), masked slots hold 0
+                w = w_near.new_zeros(feats.pair_mask.shape).scatter_(-1, order, w_near)
+                logit = w_near.new_zeros(feats.pair_mask.shape).scatter_(-1, order, logit_near)
             w_out.append(w)
             l_out.append(logit)
         weights = torch.cat(w_out) if w_out else pos.new_zeros((0, P, P))
@@ -232,22 +251,33 @@ def random_scorer(seed: int = 0, spec: FeatureSpec = FeatureSpec(), **sizes: Any
 SCORER_KINDS = ("trained", "random", "distance")
 
 
+def check_nearest_k(nearest_k: Any) -> int | None:
+    """``scorer.nearest_k``: None (every neighbour) or an int >= 1."""
+    if nearest_k is None:
+        return None
+    if isinstance(nearest_k, bool) or not isinstance(nearest_k, int) or nearest_k < 1:
+        raise ValueError(f"scorer.nearest_k must be null (every neighbour) or an int >= 1, got {nearest_k!r}")
+    return int(nearest_k)
+
+
 def build_scorer(kind: str = "trained", path: str | os.PathLike | None = None, seed: int = 0,
-                 temperature: float = 1.0, spec: FeatureSpec = FeatureSpec()) -> Any:
+                 temperature: float = 1.0, spec: FeatureSpec = FeatureSpec(), nearest_k: int | None = None) -> Any:
     """The scorer of a ``scorer`` config: ``trained`` (stage 1's file at ``path``), ``random`` (this
     architecture, untrained, weights from ``seed``) or ``distance`` (softmax of minus the distance
     between the circles over ``temperature`` metres; ``attention_rl.control_scorers``). The last two are
-    the attention study's controls: what a trained scorer has to beat."""
+    the attention study's controls: what a trained scorer has to beat. ``nearest_k`` limits any of them
+    to each target's k nearest neighbours."""
+    nearest_k = check_nearest_k(nearest_k)
     if kind == "trained":
         if path in (None, ""):
             raise ValueError("scorer.kind=trained needs scorer.path")
-        return load_scorer(path)
+        return load_scorer(path).restrict(nearest_k)
     if kind == "random":
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ValueError(f"scorer.seed must be a non-negative int, got {seed!r}")
-        return random_scorer(seed, spec)
+        return random_scorer(seed, spec).restrict(nearest_k)
     if kind == "distance":
         from attention_rl.control_scorers import DistanceScorer
 
-        return DistanceScorer(temperature, spec)
+        return DistanceScorer(temperature, spec).restrict(nearest_k)
     raise ValueError(f"scorer.kind must be one of {list(SCORER_KINDS)}, got {kind!r}")

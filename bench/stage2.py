@@ -1,6 +1,6 @@
 """Stage 2 speed: training cost per pedestrian-frame, seconds per epoch, rollout time, evaluation time.
 
-``python -m bench.stage2 [--fold eth] [--batches 24] [--threads 1] [--evaluate CHECKPOINT]``
+``python -m bench.stage2 [--fold eth] [--batches 24] [--threads 1] [--nearest-k K] [--evaluate CHECKPOINT]``
 
 All figures are CPU seconds of this process (``time.process_time``), so that they say what the work costs
 also on a machine whose other core is busy (wall time would also count the waiting); the evaluation prints
@@ -123,6 +123,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--scorer", default=None, help="scorer file (default: a random scorer, same cost)")
     ap.add_argument("--fusions", default=",".join(FUSIONS))
+    ap.add_argument("--nearest-k", type=int, default=None,
+                    help="limit the scorer to each target's k nearest neighbours (scorer.nearest_k)")
     ap.add_argument("--evaluate", default=None, help="a stage 2 checkpoint to time a whole evaluation of")
     ap.add_argument("--evaluate-fold", default="univ")
     ap.add_argument("--skip-training", action="store_true", help="only the rollout (and --evaluate) figures")
@@ -130,11 +132,12 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(args.threads)
     from predictor.data import DataConfig, load_split
 
-    scorer = load_scorer(args.scorer) if args.scorer else random_scorer(0)
+    scorer = (load_scorer(args.scorer) if args.scorer else random_scorer(0)).restrict(args.nearest_k)
     ws = load_split(DataConfig(fold=args.fold), "train")
     total_frames = ws.positions.shape[0] * (ws.positions.shape[1] - 1)
     print(f"fold {args.fold}: train split {len(ws)} windows, {ws.positions.shape[0]} trajectories, "
-          f"{total_frames} pedestrian-frames per epoch; torch threads {torch.get_num_threads()}")
+          f"{total_frames} pedestrian-frames per epoch; torch threads {torch.get_num_threads()}; scorer attends to "
+          f"{'every neighbour' if args.nearest_k is None else f'the {args.nearest_k} nearest'}")
     for recipe, fusion in ([] if args.skip_training else
                            [(r, f) for r in ("paper", "improved") for f in args.fusions.split(",")]):
         ms, pre = train_cost(ws, fusion, scorer, args.batch_windows, args.batches, seed=0, recipe=recipe)

@@ -91,8 +91,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         "recipe": recipe_of(checkpoint, model), **result,
         "checkpoint": str(checkpoint_path), "checkpoint_epoch": checkpoint.get("epoch"),
         "scorer": None if scorer is None else (
-            scorer.source["kind"] if getattr(scorer, "source", {}).get("kind") in ("random", "distance")
-            else str(cfg.scorer.path or shipped_scorer(checkpoint.get("scorer_fingerprint")))),
+            (scorer.source["kind"] if getattr(scorer, "source", {}).get("kind") in ("random", "distance")
+             else str(cfg.scorer.path or shipped_scorer(checkpoint.get("scorer_fingerprint"), scorer.nearest_k)))
+            + ("" if scorer.nearest_k is None else f"+nearest{scorer.nearest_k}")),
         "scorer_fingerprint": checkpoint.get("scorer_fingerprint"),
         "data_dir": str(cfg.data.get("dir")) if kind == "files" else None,
         "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),

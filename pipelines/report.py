@@ -43,6 +43,7 @@ MODEL_ORDER = [
     "Attention-Social-LSTM (weighted) [improved]",
     "Attention-Social-LSTM (embed) [improved, random scorer]",
     "Attention-Social-LSTM (embed) [improved, distance scorer]",
+    "Attention-Social-LSTM (embed) [improved, nearest-5]",
 ]
 GROUND_TRUTH = "Ground truth"  # only its Col-I: how often the recorded people come within 0.2 m
 REQUIRED_KEYS = ("fold", "model", "seed", "ade", "fde", "per_file")
@@ -63,7 +64,11 @@ def model_label(model: str, fusion: str | None, recipe: str | None = None, score
     name = "Social-LSTM" if fusion in (None, "none") else f"Attention-Social-LSTM ({fusion})"
     tags = [] if recipe in (None, "paper") else [recipe]
     if scorer not in (None, "default") and fusion not in (None, "none"):
-        tags.append(f"{scorer} scorer")
+        base, _, limit = scorer.partition("+nearest")
+        if base != "default":
+            tags.append(f"{base} scorer")
+        if limit:
+            tags.append(f"nearest-{limit}")
     return f"{name} [{', '.join(tags)}]" if tags else name
 
 

@@ -29,20 +29,24 @@ COMPARISONS = [
     ("embed - random scorer", ("embed", "default"), ("embed", "random")),
     ("embed - distance", ("embed", "default"), ("embed", "distance")),
     ("weighted - none", ("weighted", "default"), ("none", "default")),
+    # follow-up: the scorer limited to each target's 5 nearest neighbours (conf/study/improved_embed_near5.yaml)
+    ("embed nearest-5 - none", ("embed", "default+nearest5"), ("none", "default")),
+    ("embed nearest-5 - embed", ("embed", "default+nearest5"), ("embed", "default")),
 ]
 METRICS = ("ade", "fde")
 
 
 def scorer_label(record: dict[str, Any]) -> str:
     """``default`` (stage 1's shipped scorer, and every fusion=none run), ``random``, ``distance``, or the
-    stem of another scorer file."""
+    stem of another scorer file; ``+nearest<k>`` when it attended to the k nearest neighbours only."""
     if record.get("fusion") in (None, "none"):
         return "default"
-    value = record.get("scorer")
-    if value in (None, "default", "random", "distance"):
-        return value or "default"
-    stem = Path(str(value)).stem
-    return "default" if stem == "scorer" else stem
+    value = str(record.get("scorer") or "default")
+    value, plus, limit = value.partition("+")
+    if value not in ("default", "random", "distance"):
+        value = Path(value).stem
+        value = "default" if value == "scorer" else value
+    return value + plus + limit
 
 
 def study_rows(records: list[dict[str, Any]]) -> pd.DataFrame:

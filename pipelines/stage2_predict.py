@@ -58,6 +58,7 @@ class Stage2Settings:
     scorer_kind: str = "trained"  # trained | random | distance (attention_rl.scorer.build_scorer)
     scorer_seed: int = 0
     scorer_temperature: float = 1.0
+    scorer_nearest_k: int | None = None  # attend to the k nearest neighbours only (None: all)
 
     def build_scorer(self) -> Any:
         """The scorer of this run (None for fusion=none)."""
@@ -65,19 +66,23 @@ class Stage2Settings:
             return None
         from attention_rl.scorer import build_scorer
 
-        return build_scorer(self.scorer_kind, self.scorer_path, self.scorer_seed, self.scorer_temperature)
+        return build_scorer(self.scorer_kind, self.scorer_path, self.scorer_seed, self.scorer_temperature,
+                            nearest_k=self.scorer_nearest_k)
 
     @property
     def scorer_label(self) -> str | None:
         """What the results call this run's scorer: ``default`` (the shipped file), a file's path,
-        ``random`` or ``distance``; None without attention."""
+        ``random`` or ``distance``, with ``+nearest<k>`` when limited to the k nearest neighbours; None
+        without attention."""
         if self.model is None or not self.model.uses_attention:
             return None
         if self.scorer_kind != "trained":
-            return self.scorer_kind
-        if self.scorer_path is not None and self.scorer_path.resolve() == default_scorer_path().resolve():
-            return "default"
-        return str(self.scorer_path)
+            label = self.scorer_kind
+        elif self.scorer_path is not None and self.scorer_path.resolve() == default_scorer_path().resolve():
+            label = "default"
+        else:
+            label = str(self.scorer_path)
+        return label if self.scorer_nearest_k is None else f"{label}+nearest{self.scorer_nearest_k}"
 
 
 def settings_from_config(cfg: DictConfig) -> Stage2Settings:
@@ -123,6 +128,12 @@ def settings_from_config(cfg: DictConfig) -> Stage2Settings:
     temperature = cfg.scorer.get("temperature", 1.0)
     if isinstance(temperature, bool) or not isinstance(temperature, (int, float)) or not temperature > 0:
         raise ConfigError(f"scorer.temperature must be a number > 0 (metres), got {temperature!r}")
+    from attention_rl.scorer import check_nearest_k
+
+    try:
+        nearest_k = check_nearest_k(cfg.scorer.get("nearest_k"))
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
     if name == "social_lstm":
         if model.uses_attention and kind == "trained":
             scorer_path = Path(cfg.scorer.path) if cfg.scorer.path else default_scorer_path()
@@ -139,7 +150,8 @@ def settings_from_config(cfg: DictConfig) -> Stage2Settings:
                           synthetic=synthetic, model=model, train=train, scorer_path=scorer_path,
                           n_samples=int(cfg.eval.n_samples), plots=bool(cfg.eval.plots),
                           trajectory_plots=int(cfg.eval.trajectory_plots), recipe=recipe, scorer_kind=kind,
-                          scorer_seed=scorer_seed, scorer_temperature=float(temperature))
+                          scorer_seed=scorer_seed, scorer_temperature=float(temperature),
+                          scorer_nearest_k=nearest_k)
 
 
 def prepare_data(settings: Stage2Settings) -> dict[str, WindowSet]:
@@ -193,15 +205,20 @@ MACHINE_KEYS = ("resume", "train.progress_bar", "train.attention_cache_dir", "tr
                 "eval.plots", "eval.trajectory_plots", "data.root", "data.cache_dir")
 
 
+# Keys added to the job config after runs were recorded, with the value those runs had implicitly: at that
+# value they are dropped before comparing, so a run recorded without the key is still recognised.
+ADDED_KEYS = {"scorer.nearest_k": None}
+
+
 def _result_config(config: dict[str, Any]) -> dict[str, Any]:
-    """``config`` without :data:`MACHINE_KEYS`."""
+    """``config`` without :data:`MACHINE_KEYS`, and without :data:`ADDED_KEYS` at their implicit value."""
     out = json.loads(json.dumps(config))
-    for key in MACHINE_KEYS:
+    for key in (*MACHINE_KEYS, *ADDED_KEYS):
         *parents, leaf = key.split(".")
         node = out
         for name in parents:
             node = node.get(name) if isinstance(node, dict) else None
-        if isinstance(node, dict):
+        if isinstance(node, dict) and (key in MACHINE_KEYS or node.get(leaf) == ADDED_KEYS[key]):
             node.pop(leaf, None)
     return out
 

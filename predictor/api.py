@@ -69,22 +69,23 @@ def resolve_checkpoint(path: str | os.PathLike | None) -> Path:
     return chosen
 
 
-def shipped_scorer(fingerprint: str | None) -> Path:
-    """The shipped scorer file (``attention_rl/assets/scorer*.pt``) whose fingerprint matches, so that a
-    shipped model keeps working after the default scorer is replaced; the default one when none matches
-    (the fingerprint check then says so)."""
+def shipped_scorer(fingerprint: str | None, nearest_k: int | None = None) -> Path:
+    """The shipped scorer file (``attention_rl/assets/scorer*.pt``) whose fingerprint (with ``nearest_k``,
+    as the checkpoint used it) matches, so that a shipped model keeps working after the default scorer is
+    replaced; the default one when none matches (the fingerprint check then says so)."""
     if fingerprint is not None and DEFAULT_SCORER.parent.is_dir():
         others = sorted(p for p in DEFAULT_SCORER.parent.glob("scorer*.pt") if p != DEFAULT_SCORER)
         for candidate in [DEFAULT_SCORER, *others]:
-            if candidate.is_file() and _file_fingerprint(str(candidate), candidate.stat().st_mtime_ns) == fingerprint:
+            if (candidate.is_file()
+                    and _file_fingerprint(str(candidate), candidate.stat().st_mtime_ns, nearest_k) == fingerprint):
                 return candidate
     return DEFAULT_SCORER
 
 
 @functools.lru_cache(maxsize=16)
-def _file_fingerprint(path: str, mtime_ns: int) -> str:
+def _file_fingerprint(path: str, mtime_ns: int, nearest_k: int | None = None) -> str:
     """A scorer file's fingerprint, read once per file version (a run asks for it several times)."""
-    return scorer_fingerprint(load_scorer(path))
+    return scorer_fingerprint(load_scorer(path).restrict(nearest_k))
 
 
 def scorer_for(checkpoint: dict[str, Any], model: SocialLSTM, scorer_path: str | os.PathLike | None = None,
@@ -106,15 +107,16 @@ def scorer_for(checkpoint: dict[str, Any], model: SocialLSTM, scorer_path: str |
             raise ScorerMismatchError(f"{source} was trained with a {recipe['kind']} scorer of fingerprint "
                                       f"{want[:16]}..., but rebuilding it gives another one")
         return control
+    nearest_k = recipe.get("nearest_k")  # the checkpoint's scorer attended to its k nearest neighbours only
     if scorer_path in (None, ""):
-        path = shipped_scorer(want)
+        path = shipped_scorer(want, nearest_k)
     else:
         path = Path(scorer_path).expanduser()
     if not path.is_file():
         raise FileNotFoundError(
             f"{source} has fusion={fusion!r} and needs the scorer it was trained with, but there is no scorer "
             f"file at {path}; pass scorer.path=<stage 1 run>/scorer.pt (the one used to train it)")
-    scorer = load_scorer(path)
+    scorer = load_scorer(path).restrict(nearest_k)
     got = scorer_fingerprint(scorer)
     if want is None:
         logger.warning("%s records no scorer fingerprint: cannot check that %s is its scorer", source, path)

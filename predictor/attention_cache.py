@@ -46,7 +46,7 @@ class WindowAttention:
 
 
 def scorer_fingerprint(scorer: Any) -> str:
-    """Hash of the scorer's feature spec and weights: what its outputs depend on (a scorer without
+    """Hash of the scorer's feature spec, weights and ``nearest_k``: what its outputs depend on (a scorer without
     weights, such as the distance control, gives its own ``fingerprint()``)."""
     if callable(getattr(scorer, "fingerprint", None)):
         return str(scorer.fingerprint())
@@ -58,6 +58,9 @@ def scorer_fingerprint(scorer: Any) -> str:
     for name, t in sorted(module.state_dict().items()):
         h.update(name.encode())
         h.update(t.detach().cpu().contiguous().numpy().tobytes())
+    nearest_k = getattr(scorer, "nearest_k", None)
+    if nearest_k is not None:  # only when set: fingerprints of scorers that attend to everyone are unchanged
+        h.update(f"nearest_k={int(nearest_k)}".encode())
     return h.hexdigest()
 
 

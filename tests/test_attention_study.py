@@ -24,7 +24,8 @@ from predictor.attention_cache import scorer_fingerprint
 CELLS = {"improved_none": ("improved", "none", "trained"), "improved_embed": ("improved", "embed", "trained"),
          "improved_weighted": ("improved", "weighted", "trained"),
          "improved_random": ("improved", "embed", "random"), "improved_distance": ("improved", "embed", "distance"),
-         "paper_none": ("paper", "none", "trained"), "paper_embed": ("paper", "embed", "trained")}
+         "paper_none": ("paper", "none", "trained"), "paper_embed": ("paper", "embed", "trained"),
+         "improved_embed_near5": ("improved", "embed", "trained")}
 
 
 # ---------------------------------------------------------------- distance scorer
@@ -97,7 +98,9 @@ def test_each_study_cell_sets_recipe_fusion_and_scorer(cell: str) -> None:
     if fusion == "none":
         assert settings.build_scorer() is None and settings.scorer_label is None
     elif kind == "trained":
-        assert settings.scorer_label == "default"
+        near = cfg.scorer.get("nearest_k")
+        assert settings.scorer_label == ("default" if near is None else f"default+nearest{near}")
+        assert (near is None) == (cell != "improved_embed_near5")
     else:
         assert settings.scorer_label == kind and settings.build_scorer().source["kind"] == kind
 
@@ -203,6 +206,9 @@ def test_scorer_labels() -> None:
     assert scorer_label({"fusion": "embed", "scorer": "/x/attention_rl/assets/scorer.pt"}) == "default"
     assert scorer_label({"fusion": "embed", "scorer": "/x/scorer_rl600.pt"}) == "scorer_rl600"
     assert scorer_label({"fusion": "embed", "scorer": "random"}) == "random"
+    assert scorer_label({"fusion": "embed", "scorer": "default+nearest5"}) == "default+nearest5"
+    assert scorer_label({"fusion": "embed", "scorer": "/x/attention_rl/assets/scorer.pt+nearest3"}) == "default+nearest3"
+    assert scorer_label({"fusion": "none", "scorer": "default+nearest5"}) == "default"
 
 
 def test_report_writes_the_study_csv_table_and_plot(tmp_path: Path) -> None:

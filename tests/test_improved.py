@@ -82,6 +82,19 @@ def test_whole_rollout_is_equivariant_on_real_windows(fusion, real_batch, scorer
         assert err < 1e-5, (name, err)
 
 
+def test_rollout_with_attention_on_the_nearest_neighbours_is_equivariant(real_batch):
+    """The same with the scorer limited to each target's 4 nearest (the choice of the 4 is by distance,
+    which a rigid motion of the scene keeps)."""
+    near = load_scorer(REPO / "attention_rl" / "assets" / "scorer.pt").restrict(4)
+    model = improved_model("embed", seed=2).double()
+    pos = real_batch.positions.double()
+    ref = rollout(model, pos, real_batch.pairs, near, 8, 12, 0.4).predictions
+    for name, (A, shift) in TRANSFORMS.items():
+        b = torch.tensor(shift, dtype=torch.float64)
+        got = rollout(model, pos @ A.T + b, real_batch.pairs, near, 8, 12, 0.4).predictions
+        assert (got - (ref @ A.T + b)).abs().max().item() < 1e-5, name
+
+
 @pytest.mark.parametrize("fusion", ["embed", "none"])
 def test_untrained_improved_model_predicts_constant_velocity(fusion, real_batch, scorer):
     model = improved_model(fusion, trained_like=False)

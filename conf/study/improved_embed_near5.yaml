@@ -1,0 +1,12 @@
+# @package _global_
+# Follow-up cell improved_embed_near5: improved_embed with the trained scorer limited to each target's 5 nearest
+# neighbours (scorer.nearest_k=5): stage 1 trains the scorer on crowds of five humans, ETH/UCY frames hold up to
+# fifty, so this asks whether the scorer helps where its inputs look like its training (and it costs 3-4x less).
+defaults:
+  - override /recipe: improved
+study_cell: improved_embed_near5
+predictor:
+  fusion: embed
+scorer:
+  kind: trained
+  nearest_k: 5
