@@ -118,6 +118,23 @@ def test_rollout_ignores_future_frames(fusion, recipe, windows):
 
 
 @pytest.mark.parametrize("recipe", ["paper", "improved"])
+def test_rollout_with_nearest_k_attention_ignores_future_frames(recipe, windows):
+    """Who is among a target's k nearest is decided on the frame being scored: predicted positions in
+    the predicted steps, never the truth of the future."""
+    model = _model("embed", recipe)
+    batch = make_batch(windows, np.arange(len(windows)))
+    scorer = random_scorer(7).restrict(2)
+    ref = rollout(model, torch.from_numpy(windows.positions[batch.rows]), batch.pairs, scorer, OBS, 12, 0.4)
+    for name, corrupted in _corruptions(windows.positions[batch.rows]).items():
+        res = rollout(model, torch.from_numpy(corrupted), batch.pairs, scorer, OBS, 12, 0.4)
+        assert _bitwise_equal(ref.predictions, res.predictions), name
+        assert _bitwise_equal(ref.attention, res.attention), name
+    per_target = torch.zeros(ref.attention.shape[0], batch.pairs.n_peds).index_add_(
+        1, batch.pairs.i, (ref.attention > 0).float())
+    assert per_target.max() == 2  # the limit acts: at most 2 weights per target (windows hold up to 6)
+
+
+@pytest.mark.parametrize("recipe", ["paper", "improved"])
 @pytest.mark.parametrize("fusion", FUSIONS)
 def test_sampled_rollouts_ignore_future_frames(fusion, recipe, windows):
     model = _model(fusion, recipe)
