@@ -260,6 +260,12 @@ def check_nearest_k(nearest_k: Any) -> int | None:
     return int(nearest_k)
 
 
+def limited_label(label: str, nearest_k: int | None) -> str:
+    """A scorer's label in the results (``default``, ``random``, a path...) with ``+nearest<k>`` when it
+    attends to the k nearest neighbours only: the one format (``pipelines.report_study`` reads it back)."""
+    return label if nearest_k is None else f"{label}+nearest{nearest_k}"
+
+
 def build_scorer(kind: str = "trained", path: str | os.PathLike | None = None, seed: int = 0,
                  temperature: float = 1.0, spec: FeatureSpec = FeatureSpec(), nearest_k: int | None = None) -> Any:
     """The scorer of a ``scorer`` config: ``trained`` (stage 1's file at ``path``), ``random`` (this

@@ -56,7 +56,8 @@ def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str]:
 
 def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Score the checkpoint on the configured data; returns what metrics.json holds."""
-    from predictor.api import resolve_checkpoint, scorer_for, shipped_scorer
+    from attention_rl.scorer import limited_label
+    from predictor.api import resolve_checkpoint, scorer_for
     from predictor.evaluation import evaluation_record
     from predictor.train import load_checkpoint, recipe_of
 
@@ -90,10 +91,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         "fold": fold, "data": kind, "model": "social_lstm", "fusion": model.config.fusion, "seed": int(cfg.seed),
         "recipe": recipe_of(checkpoint, model), **result,
         "checkpoint": str(checkpoint_path), "checkpoint_epoch": checkpoint.get("epoch"),
-        "scorer": None if scorer is None else (
-            (scorer.source["kind"] if getattr(scorer, "source", {}).get("kind") in ("random", "distance")
-             else str(cfg.scorer.path or shipped_scorer(checkpoint.get("scorer_fingerprint"), scorer.nearest_k)))
-            + ("" if scorer.nearest_k is None else f"+nearest{scorer.nearest_k}")),
+        "scorer": None if scorer is None else limited_label(
+            scorer.source["kind"] if scorer.source["kind"] in ("random", "distance") else scorer.source["path"],
+            scorer.nearest_k),  # scorer_for resolved the file (or rebuilt the control): its source says which
         "scorer_fingerprint": checkpoint.get("scorer_fingerprint"),
         "data_dir": str(cfg.data.get("dir")) if kind == "files" else None,
         "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),

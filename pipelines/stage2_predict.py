@@ -82,7 +82,9 @@ class Stage2Settings:
             label = "default"
         else:
             label = str(self.scorer_path)
-        return label if self.scorer_nearest_k is None else f"{label}+nearest{self.scorer_nearest_k}"
+        from attention_rl.scorer import limited_label
+
+        return limited_label(label, self.scorer_nearest_k)
 
 
 def settings_from_config(cfg: DictConfig) -> Stage2Settings:
