@@ -1,0 +1,63 @@
+seed: 2
+study_cell: paper_embed
+resume: true
+scorer:
+  kind: trained
+  path: null
+  seed: 0
+  temperature: 1.0
+train:
+  lr: 0.003
+  rmsprop_alpha: 0.99
+  epochs: 30
+  batch_windows: 16
+  warmup_steps: 100
+  grad_clip: 10.0
+  loss_from_frame: 1
+  device: cpu
+  num_threads: 1
+  checkpoint_dir: checkpoints
+  attention_cache_dir: ${hydra:runtime.cwd}/.cache/attention
+  eval_batch_windows: 256
+  eval_max_pairs: 400000
+  progress_bar: false
+  optimizer: rmsprop
+  weight_decay: 0.0
+  schedule: constant
+  min_lr_ratio: 0.0
+  loss: teacher_forced_nll
+  augment: none
+  mirror_in_training: true
+  patience: 0
+eval:
+  n_samples: 20
+  plots: false
+  trajectory_plots: 4
+data:
+  name: eth_ucy
+  root: null
+  fold: zara2
+  obs_len: 8
+  pred_len: 12
+  dt: 0.4
+  frame_step: null
+  min_peds: 2
+  cache_dir: ${hydra:runtime.cwd}/.cache/windows
+predictor:
+  name: social_lstm
+  fusion: embed
+  embedding_dim: 64
+  hidden_dim: 128
+  grid_size: 4
+  neighborhood_size: 4.0
+  dropout: 0.1
+  log_sigma_min: -6.0
+  log_sigma_max: 3.0
+  rho_max: 0.9999
+  frame: world
+  cv_residual: false
+  reflect_average: false
+  still_speed: 0.0
+  sampling: step
+recipe_name: paper
+preset_name: paper
