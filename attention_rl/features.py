@@ -110,6 +110,10 @@ class Features:
     maps: Tensor  # (..., Q, P, map_dim)
     pair_mask: Tensor  # (..., Q, P) bool
     goal_feats: Tensor | None = field(default=None)  # (..., Q, GOAL_DIM)
+    # with ``frame_features(nearest_k=k)``: (..., Q, k') index among the P pedestrians of each pair's
+    # neighbour (pair fields are then (..., Q, k'), and maps kept by neighbour (..., 1, P, m) are read
+    # through it); None when the pairs are all P pedestrians in order
+    neighbours: Tensor | None = field(default=None)
 
     def apply(self, fn: Callable[[Tensor], Tensor]) -> "Features":
         """Same fields, each passed through ``fn`` (indexing, ``.to(device)``, reshape of batch dims)."""
@@ -119,6 +123,7 @@ class Features:
             fn(self.maps),
             fn(self.pair_mask),
             None if self.goal_feats is None else fn(self.goal_feats),
+            None if self.neighbours is None else fn(self.neighbours),
         )
 
     def to(self, device: torch.device | str) -> "Features":
@@ -131,6 +136,8 @@ class Features:
     def compact(self) -> "Features":
         """Drop neighbour columns masked out for every target of the batch (e.g. the ego itself,
         padding): the scorer's outputs on the kept columns are unchanged, the cost shrinks."""
+        if self.neighbours is not None:
+            raise ValueError("compact() needs features of all P neighbours (not nearest_k ones)")
         keep = self.pair_mask.reshape(-1, self.pair_mask.shape[-1]).any(dim=0).nonzero().squeeze(-1)
         return Features(self.self_feats, self.pair_feats.index_select(-2, keep),
                         self.maps.index_select(-2, keep), self.pair_mask.index_select(-1, keep),
@@ -148,6 +155,8 @@ class Features:
         has_goal = {it.goal_feats is not None for it in items}
         if len(has_goal) != 1:
             raise ValueError("Features.cat: some items have goal_feats and some do not")
+        if any(it.neighbours is not None for it in items):
+            raise ValueError("Features.cat: nearest_k features (with neighbours) are not concatenated")
         return Features(
             torch.cat([it.self_feats for it in items], dim),
             torch.cat([it.pair_feats for it in items], dim),
@@ -285,6 +294,7 @@ def frame_features(
     targets: Tensor | np.ndarray | Sequence[int] | None = None,
     spec: FeatureSpec = FeatureSpec(),
     maps_by_neighbour: bool = False,
+    nearest_k: int | None = None,
 ) -> Features:
     """Scorer inputs of one frame (or a batch of frames) for targets ``targets`` (default: everyone).
 
@@ -296,6 +306,12 @@ def frame_features(
     ``maps_by_neighbour``: ``maps`` stays (..., 1, P, map_dim), one map per neighbour j (it does not
     depend on the target), not masked: for :meth:`AttentionScorer.weights_and_logits`, which multiplies
     each map once per neighbour instead of once per pair (masked pairs never count there).
+
+    ``nearest_k``: pairs for each target's k' = min(k, P) nearest present neighbours only
+    (:func:`nearest_order` on the distance between the circles), in that order: every per-pair field
+    is (..., Q, k') and ``neighbours`` says who each pair's neighbour is. Only the distances are
+    computed for all P x P pairs, the features for the kept ones; slots past a target's neighbours
+    are masked (their features 0).
     """
     device = positions.device if isinstance(positions, Tensor) else None
     pos = _as_float(positions, "positions", device)
@@ -348,16 +364,29 @@ def frame_features(
     maskf = mask.to(pos.dtype)[..., None]
 
     d = pos[..., None, :, :] - p_i[..., :, None, :]  # (..., Q, P, 2)
-    local = (torch.stack(torch.broadcast_tensors(d, vel[..., None, :, :]), dim=-2)
-             @ frames_i[..., :, None, :, :]).flatten(-2)  # (..., Q, P, 4): px, py, vx, vy
     r_j = rad[..., None, :].expand(mask.shape)
     r_sum = r_i[..., :, None] + r_j
     dist = torch.linalg.vector_norm(d, dim=-1)
+    vel_j = vel[..., None, :, :].expand(d.shape)
+    order = None
+    if nearest_k is not None:  # keep each target's k nearest: the features below for those pairs only
+        order = nearest_order(dist - r_sum, mask, nearest_k)  # (..., Q, k')
+
+        def take(t: Tensor) -> Tensor:
+            return torch.gather(t, -1, order) if t.ndim == order.ndim else \
+                torch.gather(t, -2, order[..., None].expand(*order.shape, t.shape[-1]))
+
+        d, vel_j, r_j, r_sum, dist, mask = (take(t) for t in (d, vel_j, r_j, r_sum, dist, mask))
+        maskf = mask.to(pos.dtype)[..., None]
+    local = (torch.stack((d, vel_j), dim=-2) @ frames_i[..., :, None, :, :]).flatten(-2)  # px, py, vx, vy
     pair = torch.cat((local, r_j[..., None], (dist - r_sum)[..., None], r_sum[..., None]), dim=-1) * maskf
 
     maps = _local_maps(pos, vel, frames, pres, spec)[..., None, :, :]  # (..., 1, P, map_dim)
-    if not maps_by_neighbour:
-        maps = maps * maskf  # (..., Q, P, map_dim)
+    if not maps_by_neighbour:  # one map per pair (..., Q, P or k', map_dim)
+        if order is not None:
+            maps = torch.gather(maps.expand(*mask.shape[:-1], *maps.shape[-2:]), -2,
+                                order[..., None].expand(*order.shape, maps.shape[-1]))
+        maps = maps * maskf
 
     self_feats = torch.stack((sp_i, r_i), dim=-1) * pres_i[..., None]
 
@@ -378,7 +407,7 @@ def frame_features(
     elif v_pref is not None:
         raise ValueError("v_pref given without goals")
 
-    return Features(self_feats, pair, maps, mask, goal_feats)
+    return Features(self_feats, pair, maps, mask, goal_feats, order)
 
 
 def finite_difference_velocities(
@@ -435,9 +464,6 @@ def last_headings(
     return torch.where(last >= 0, filled, init)
 
 
-DISTANCE_COLUMN = 5  # pair_feats[..., 5] = |p_j - p_i| - r_i - r_j, the distance between the circles
-
-
 def nearest_order(distance: Tensor, mask: Tensor, k: int) -> Tensor:
     """Indices (..., Q, min(k, P)) of each target's k nearest neighbours among ``mask`` (..., Q, P) by
     ``distance`` (..., Q, P), nearest first, ties to the lower index (a stable sort). Slots beyond a
@@ -452,20 +478,3 @@ def nearest_order(distance: Tensor, mask: Tensor, k: int) -> Tensor:
     far = torch.full((), float("inf"), dtype=distance.dtype, device=distance.device)
     keyed = torch.where(mask, distance, far)
     return torch.sort(keyed, dim=-1, stable=True).indices[..., : min(k, mask.shape[-1])]
-
-
-def nearest_neighbours(features: Features, k: int) -> tuple[Features, Tensor]:
-    """``features`` reduced to each target's k nearest present neighbours (:func:`nearest_order` on the
-    distance between the circles): every per-pair field becomes (..., Q, k') with k' = min(k, P), the
-    maps per pair; and the indices (..., Q, k') of those neighbours among the P pedestrians. Slots past a
-    target's neighbours are masked (and their features are 0, as everywhere outside the mask)."""
-    mask = features.pair_mask
-    order = nearest_order(features.pair_feats[..., DISTANCE_COLUMN], mask, k)
-
-    def take(t: Tensor) -> Tensor:
-        t = t.expand(*mask.shape, t.shape[-1])  # maps by neighbour (..., 1, P, m) -> per pair, as a view
-        return torch.gather(t, -2, order[..., None].expand(*order.shape, t.shape[-1]))
-
-    kept = mask.gather(-1, order)
-    maps = take(features.maps) * kept[..., None].to(features.maps.dtype)
-    return Features(features.self_feats, take(features.pair_feats), maps, kept, features.goal_feats), order

@@ -124,7 +124,8 @@ class AttentionScorer(nn.Module):
         The first Linear of mlp1 is split by input part: W x = W_s self_i + W_p pair_ij + W_m map_j + b,
         the same function and parameters, but the map part (48 of the 57 inputs) is multiplied once per
         neighbour j instead of once per pair, and no concatenated input is built. Accepts the maps per
-        pair (..., Q, P, m) or per neighbour (..., 1, P, m) (``frame_features(maps_by_neighbour=True)``).
+        pair (..., Q, P, m) or per neighbour (..., 1, P, m) (``frame_features(maps_by_neighbour=True)``);
+        with ``features.neighbours`` (``nearest_k``) the pairs' map parts are read by neighbour index.
         """
         mask, pair, self_feats = features.pair_mask, features.pair_feats, features.self_feats
         lead = mask.shape
@@ -138,9 +139,21 @@ class AttentionScorer(nn.Module):
             raise ValueError(f"scorer input width {d_self + d_pair + features.maps.shape[-1]} != "
                              f"{self.input_dim} expected by the spec")
         w = first.weight
-        hidden = (nn.functional.linear(pair, w[:, d_self:d_self + d_pair])
-                  + nn.functional.linear(self_feats, w[:, :d_self], first.bias)[..., :, None, :]
-                  + nn.functional.linear(features.maps, w[:, d_self + d_pair:]))
+        if features.neighbours is not None:
+            # k nearest (few pairs per target): one matmul on the concatenated rows; the split's three
+            # products and their broadcast sums move more memory than sharing each map saves (measured:
+            # 128 frames x 12 pedestrians, k = 5, 15 -> 9.5 ms)
+            maps = features.maps
+            if maps.shape[-3] == 1:  # by neighbour -> per pair
+                idx = features.neighbours
+                maps = torch.gather(maps.expand(*idx.shape[:-1], *maps.shape[-2:]), -2,
+                                    idx[..., None].expand(*idx.shape, maps.shape[-1]))
+            x = torch.cat((self_feats[..., :, None, :].expand(*pair.shape[:-1], d_self), pair, maps), dim=-1)
+            hidden = nn.functional.linear(x, w, first.bias)
+        else:
+            hidden = (nn.functional.linear(pair, w[:, d_self:d_self + d_pair])
+                      + nn.functional.linear(self_feats, w[:, :d_self], first.bias)[..., :, None, :]
+                      + nn.functional.linear(features.maps, w[:, d_self + d_pair:]))
         N = mask[..., 0].numel()
         e = hidden.reshape(N * P, -1)
         for layer in list(self.mlp1)[1:]:

@@ -23,7 +23,7 @@ import torch
 from torch import Tensor, nn
 
 from attention_rl.artifacts import atomic_torch_save, check_header, checked_torch_load  # noqa: F401 (re-exported)
-from attention_rl.features import FeatureSpec, frame_features, nearest_neighbours
+from attention_rl.features import FeatureSpec, frame_features
 from attention_rl.networks import AttentionScorer, ValueNetwork
 
 FORMAT_VERSION = 1
@@ -195,15 +195,13 @@ class FrozenScorer:
             sl = slice(a, a + step)
             feats = frame_features(pos[sl], vel[sl], None if rad is None else rad[sl], pres[sl],
                                    headings=None if head is None else head[sl], spec=self.spec,
-                                   maps_by_neighbour=True)
-            if self.nearest_k is None:
-                w, logit = self.scorer.weights_and_logits(feats)
-            else:
-                near, order = nearest_neighbours(feats, self.nearest_k)
-                w_near, logit_near = self.scorer.weights_and_logits(near)
-                # back to (t, P, P): order is part of a permutation (no index twice), masked slots hold 0
-                w = w_near.new_zeros(feats.pair_mask.shape).scatter_(-1, order, w_near)
-                logit = w_near.new_zeros(feats.pair_mask.shape).scatter_(-1, order, logit_near)
+                                   maps_by_neighbour=True, nearest_k=self.nearest_k)
+            w, logit = self.scorer.weights_and_logits(feats)
+            if feats.neighbours is not None:
+                # back to (t, P, P): each row's k' indices are distinct, the masked slots hold 0
+                full = (*feats.neighbours.shape[:-1], P)
+                w = w.new_zeros(full).scatter_(-1, feats.neighbours, w)
+                logit = logit.new_zeros(full).scatter_(-1, feats.neighbours, logit)
             w_out.append(w)
             l_out.append(logit)
         weights = torch.cat(w_out) if w_out else pos.new_zeros((0, P, P))

@@ -12,11 +12,15 @@ its wall time as well.
   weights precomputed (cached once per scorer and data set; their cost is printed separately, it is not
   per epoch); ``improved`` = the free-running rollout loss, the scorer called at every predicted step.
   Batches are random windows (training buckets them by size, so it pads less: an upper bound).
+  Beside it, the dense arithmetic of that step (network forward + backward, scorer forward) and its time at
+  this CPU's measured matmul rate.
 * seconds per epoch = measured cost x the split's pedestrian-frames (an extrapolation from
   ``--batches`` random batches, labelled as such).
 * rollout = one deterministic 12-step rollout (observe 8) of a synthetic 50-pedestrian scene,
   scorer called at every step, for the network of each recipe (``improved`` runs the scene and its
   mirror image).
+  Beside it, the rollout's dense arithmetic (multiply-adds of the network's and the scorer's layers) and the
+  time it takes at this CPU's measured matmul rate: the floor under any implementation on this machine.
 * ``--evaluate CHECKPOINT``: the whole evaluation of that checkpoint on ``--evaluate-fold``'s test split
   (default UNIV, the largest) with best-of-20, as ``pipelines.evaluate`` runs it (deterministic, alone,
   and the 20 draws around the deterministic rollout).
@@ -40,13 +44,16 @@ from predictor.train import TrainConfig
 
 REFERENCE_MS = 0.52
 TARGET_MS = 0.05
+ROLLOUT_TARGET_MS = 20.0  # issue 12: a 12-step rollout of a 50-pedestrian scene with fusion=embed
 
 
 def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed: int,
-               recipe: str = "paper") -> tuple[float, float]:
-    """(ms of CPU per pedestrian-frame, one-off seconds of scorer precompute for the measured windows) of
-    one training step as ``recipe`` trains: ``paper`` = teacher-forced NLL (weights precomputed),
-    ``improved`` = the free-running rollout loss (scorer at every predicted step, one copy, AdamW)."""
+               recipe: str = "paper") -> tuple[float, float, float]:
+    """(ms of CPU per pedestrian-frame, one-off seconds of scorer precompute for the measured windows,
+    multiply-adds per pedestrian-frame of the dense layers) of one training step as ``recipe`` trains:
+    ``paper`` = teacher-forced NLL (weights precomputed), ``improved`` = the free-running rollout loss
+    (scorer at every predicted step, one copy, AdamW). The multiply-adds count the network forward and twice
+    it for the backward pass, and the scorer's forward on the padded batch (no gradient)."""
     from predictor.equivariant import rollout_loss
 
     rng = np.random.default_rng(seed)
@@ -64,7 +71,8 @@ def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed
     for k in range(n_batches + 1):
         batches.append(make_batch(sub, np.arange(start, start + len(ids[k])), att))
         start += len(ids[k])
-    per_batch = []
+    per_batch, macs = [], []
+    cfg = model.config
     for k, b in enumerate(batches):
         t = time.process_time()  # CPU time: robust to other processes on a shared machine
         if stepwise:
@@ -80,7 +88,14 @@ def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed
         if k > 0:  # first batch = warm-up
             frames = b.positions.shape[0] * (b.positions.shape[1] - 1)
             per_batch.append(1000.0 * (time.process_time() - t) / frames)
-    return float(np.median(per_batch)), pre
+            N, T = b.positions.shape[:2]
+            work = 3 * network_macs(cfg, N, T - 2 if stepwise else T - 1)  # improved: from frame 1
+            if stepwise and fusion != "none":
+                P = b.pairs.max_size
+                cols = P if scorer.nearest_k is None else min(scorer.nearest_k, P)
+                work += scorer_macs(scorer, b.pairs.n_windows * P, cols, T - 1)
+            macs.append(work / frames)
+    return float(np.median(per_batch)), pre, float(np.median(macs))
 
 
 def synthetic_scene(n: int, obs_len: int, seed: int) -> torch.Tensor:
@@ -115,6 +130,72 @@ def rollout_time(scorer, fusion: str, n_peds: int, repeats: int = 3, recipe: str
     return best
 
 
+def network_macs(config: ModelConfig, rows: int, steps: int) -> int:
+    """Multiply-adds of the network's dense layers over a rollout: ``rows`` rows (pedestrians x copies) for
+    ``steps`` LSTM steps (the per-pair gathers and the social pooling's sums are left out: a lower bound)."""
+    E, H, G2 = config.embedding_dim, config.hidden_dim, config.grid_size**2
+    parts = 3 if config.fusion == "embed" else 2
+    per_row = 2 * E + H * E + G2 * E * E + (G2 * E * E if config.fusion == "embed" else 0) \
+        + (parts * E + H) * 4 * H + H * 5
+    return per_row * rows * steps
+
+
+def scorer_macs(scorer, targets: int, pairs_per_target: int, frames: int) -> int:
+    """Multiply-adds of the scorer's MLPs as ``AttentionScorer.weights_and_logits`` runs them: mlp1 and the
+    attention MLP per pair, the attention MLP's global half once per target; on every neighbour (no
+    ``nearest_k``) mlp1's first layer is split, its self part once per target and its map part once per
+    neighbour (each frame's P pedestrians are its targets and its neighbours). 0 for a scorer without
+    weights (the distance control)."""
+    from attention_rl.features import SELF_DIM
+
+    net = getattr(scorer, "scorer", None)
+    if net is None:
+        return 0
+    linears = [m for m in net.mlp1 if isinstance(m, torch.nn.Linear)]
+    att = [m for m in net.attention if isinstance(m, torch.nn.Linear)]
+    d1 = linears[-1].out_features
+    first = linears[0]
+    per_pair = sum(m.in_features * m.out_features for m in linears[1:]) + d1 * att[0].out_features \
+        + sum(m.in_features * m.out_features for m in att[1:])
+    per_target = (att[0].in_features - d1) * att[0].out_features
+    if scorer.nearest_k is None:  # split first layer
+        per_pair += (first.in_features - SELF_DIM - scorer.spec.map_dim) * first.out_features
+        per_target += (SELF_DIM + scorer.spec.map_dim) * first.out_features
+    else:
+        per_pair += first.in_features * first.out_features
+    return frames * targets * (pairs_per_target * per_pair + per_target)
+
+
+def matmul_rate(rows: int = 100, inner: int = 320, cols: int = 512, repeats: int = 300) -> float:
+    """Measured multiply-adds per CPU second of one dense matmul of the LSTM's shape (this machine's roof for
+    the network's arithmetic; the scorer's matrices are of the same order)."""
+    a, b, c = torch.randn(rows, inner), torch.randn(inner, cols), torch.randn(cols)
+    for _ in range(20):
+        torch.addmm(c, a, b)
+    best = float("inf")
+    for _ in range(5):
+        t = time.process_time()
+        for _ in range(repeats // 5):
+            torch.addmm(c, a, b)
+        best = min(best, (time.process_time() - t) / (repeats // 5))
+    return rows * inner * cols / best
+
+
+def rollout_arithmetic(scorer, fusion: str, recipe: str, n_peds: int, rate: float, obs_len: int = 8,
+                       pred_len: int = 12) -> tuple[float, float]:
+    """(multiply-adds, seconds at ``rate``) of the dense arithmetic alone of :func:`rollout_time`'s rollout:
+    what no implementation on this CPU can go under."""
+    cfg = recipe_model_config(recipe, fusion)
+    copies = 2 if cfg.reflect_average else 1
+    steps = (obs_len - 1 if cfg.stepwise_frames else obs_len) + pred_len - 1
+    macs = network_macs(cfg, n_peds * copies, steps)
+    if cfg.uses_attention:
+        # columns per target as computed: all P (the masked diagonal too), or min(k, P)
+        k = n_peds if scorer.nearest_k is None else min(scorer.nearest_k, n_peds)
+        macs += scorer_macs(scorer, n_peds * copies, k, obs_len + pred_len - 1)
+    return float(macs), macs / rate
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--fold", default="eth")
@@ -138,20 +219,26 @@ def main(argv: list[str] | None = None) -> None:
     print(f"fold {args.fold}: train split {len(ws)} windows, {ws.positions.shape[0]} trajectories, "
           f"{total_frames} pedestrian-frames per epoch; torch threads {torch.get_num_threads()}; scorer attends to "
           f"{'every neighbour' if args.nearest_k is None else f'the {args.nearest_k} nearest'}")
+    rate = matmul_rate()
+    print(f"this CPU's dense matmul rate (one 100 x 320 x 512 matmul, best of 5): {rate / 1e9:.1f} GMAC/s")
     for recipe, fusion in ([] if args.skip_training else
                            [(r, f) for r in ("paper", "improved") for f in args.fusions.split(",")]):
-        ms, pre = train_cost(ws, fusion, scorer, args.batch_windows, args.batches, seed=0, recipe=recipe)
+        ms, pre, macs = train_cost(ws, fusion, scorer, args.batch_windows, args.batches, seed=0, recipe=recipe)
         epoch_s = ms * total_frames / 1000.0
         verdict = "OK" if ms <= TARGET_MS else "ABOVE TARGET"
         print(f"[{fusion:8s}] recipe {recipe}: training {ms:.4f} ms CPU / pedestrian-frame (median; fwd+bwd+step; "
               f"reference {REFERENCE_MS}, "
               f"target <= {TARGET_MS}: {verdict}); epoch ~{epoch_s:.1f} s (extrapolated from {args.batches} "
               f"batches of {args.batch_windows} windows); scorer precompute {pre:.2f} s for "
-              f"{(args.batches + 1) * args.batch_windows} windows (one-off, cached)")
+              f"{(args.batches + 1) * args.batch_windows} windows (one-off, cached); dense arithmetic alone "
+              f"{macs / 1e6:.2f} M multiply-adds / pedestrian-frame = {1000 * macs / rate:.4f} ms at that rate")
     for recipe in ("paper", "improved"):
         for fusion in args.fusions.split(","):
             s = rollout_time(scorer, fusion, 50, recipe=recipe)
-            print(f"[{fusion:8s}] recipe {recipe}: 12-step rollout, 50-pedestrian scene: {1000 * s:.1f} ms CPU")
+            macs, floor = rollout_arithmetic(scorer, fusion, recipe, 50, rate)
+            print(f"[{fusion:8s}] recipe {recipe}: 12-step rollout, 50-pedestrian scene: {1000 * s:.1f} ms CPU "
+                  f"(target <= {ROLLOUT_TARGET_MS:.0f}: {'OK' if 1000 * s <= ROLLOUT_TARGET_MS else 'ABOVE TARGET'}); "
+                  f"its dense arithmetic alone: {macs / 1e6:.0f} M multiply-adds = {1000 * floor:.1f} ms at that rate")
     if args.evaluate:
         evaluation_time(args.evaluate, args.evaluate_fold)
 

@@ -77,6 +77,39 @@ def test_trained_scorer_on_k_nearest_is_the_full_scorer_with_the_others_masked(k
     assert torch.allclose(w, ref_w, atol=1e-6) and torch.allclose(logits, ref_logits, atol=1e-5)
 
 
+@pytest.mark.parametrize("k", [2, 5, 20])
+def test_features_of_the_k_nearest_are_the_full_features_of_those_pairs(k: int) -> None:
+    """frame_features(nearest_k=k) computes the pair features of the kept pairs only: they must be the full
+    (P x P) features of exactly the numpy-chosen neighbours, nearest first, and 0 on the masked slots."""
+    pos, vel, present = _scene(4)
+    args = (torch.tensor(pos, dtype=torch.float32), torch.tensor(vel, dtype=torch.float32), None,
+            torch.tensor(present))
+    full = frame_features(*args)
+    for by_neighbour in (False, True):
+        near = frame_features(*args, maps_by_neighbour=by_neighbour, nearest_k=k)
+        T, P = present.shape
+        kk = min(k, P)
+        assert near.pair_feats.shape == (T, P, kk, full.pair_feats.shape[-1]) and near.neighbours.shape == (T, P, kk)
+        assert near.maps.shape == ((T, 1, P, full.maps.shape[-1]) if by_neighbour else (T, P, kk, full.maps.shape[-1]))
+        for t in range(T):
+            for i in range(P):
+                chosen = _nearest_by_numpy(pos, present, t, i, k) if present[t, i] else []
+                kept = near.pair_mask[t, i].numpy()
+                idx = near.neighbours[t, i].numpy()
+                assert sorted(idx[kept].tolist()) == chosen
+                gaps = full.pair_feats[t, i, idx[kept], 5].numpy()
+                assert np.all(np.diff(gaps) >= 0)  # nearest first
+                assert torch.equal(near.pair_feats[t, i][torch.from_numpy(kept)], full.pair_feats[t, i, idx[kept]])
+                assert float(near.pair_feats[t, i][torch.from_numpy(~kept)].abs().sum()) == 0.0
+                if not by_neighbour:
+                    assert torch.equal(near.maps[t, i][torch.from_numpy(kept)], full.maps[t, i, idx[kept]])
+        assert torch.equal(near.self_feats, full.self_feats)
+    with pytest.raises(ValueError, match="nearest_k"):
+        near.compact()
+    with pytest.raises(ValueError, match="nearest_k"):
+        Features.cat([near, near])
+
+
 def test_k_at_least_the_crowd_changes_nothing_and_k_changes_the_weights() -> None:
     pos, vel, present = _scene(1)
     everyone = load_scorer(SCORER).attention(pos, vel, present)
