@@ -25,7 +25,7 @@ CELLS = {"improved_none": ("improved", "none", "trained"), "improved_embed": ("i
          "improved_weighted": ("improved", "weighted", "trained"),
          "improved_random": ("improved", "embed", "random"), "improved_distance": ("improved", "embed", "distance"),
          "paper_none": ("paper", "none", "trained"), "paper_embed": ("paper", "embed", "trained"),
-         "improved_embed_near5": ("improved", "embed", "trained")}
+         "improved_embed_near5": ("improved", "embed", "trained"), "paper_random": ("paper", "embed", "random")}
 
 
 # ---------------------------------------------------------------- distance scorer

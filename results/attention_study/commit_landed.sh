@@ -19,5 +19,5 @@ done
 OMP_NUM_THREADS=1 "$py" -m pipelines.report results/attention_study/runs --out results/attention_study/report \
   --study-csv results/attention_study.csv > /dev/null && git add results/attention_study/report results/attention_study.csv
 n=$(git ls-files 'results/attention_study/runs/*/*/metrics.json' | wc -l)
-git commit -q -m "Attention study: $added more run(s) landed ($n in all; 85 in the study, 15 in the follow-up), report regenerated" \
-  -- results/attention_study/runs results/attention_study/report results/attention_study.csv && echo "committed $added ($n of 85)"
+git commit -q -m "Attention study: $added more run(s) landed ($n in all), report regenerated" \
+  -- results/attention_study/runs results/attention_study/report results/attention_study.csv && echo "committed $added ($n in all)"
