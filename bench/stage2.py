@@ -7,11 +7,12 @@ also on a machine whose other core is busy (wall time would also count the waiti
 its wall time as well.
 
 * training cost = forward + backward + optimiser step on whole-window batches of the fold's train split,
-  divided by the pedestrian-frames processed (median over the batches; one pedestrian at one of the T-1 = 19
-  LSTM steps of a window), for each recipe as it trains: ``paper`` = teacher-forced NLL, the scorer's
-  weights precomputed (cached once per scorer and data set; their cost is printed separately, it is not
-  per epoch); ``improved`` = the free-running rollout loss, the scorer called at every predicted step.
-  Batches are random windows (training buckets them by size, so it pads less: an upper bound).
+  divided by the pedestrian-frames processed (all measured batches together, as an epoch adds them up; one
+  pedestrian at one of the T-1 = 19 LSTM steps of a window), for each recipe as it trains: ``paper`` =
+  teacher-forced NLL on random windows, the scorer's weights precomputed (cached once per scorer and data
+  set; their cost is printed separately, it is not per epoch); ``improved`` = the free-running rollout loss
+  on batches of similar-sized windows (``predictor.train.size_bucketed_batches``, a random sample of one
+  epoch's), the scorer called at every predicted step.
   Beside it, the dense arithmetic of that step (network forward + backward, scorer forward) and its time at
   this CPU's measured matmul rate.
 * seconds per epoch = measured cost x the split's pedestrian-frames (an extrapolation from
@@ -57,9 +58,15 @@ def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed
     from predictor.equivariant import rollout_loss
 
     rng = np.random.default_rng(seed)
-    ids = [rng.choice(len(ws), size=min(batch_windows, len(ws)), replace=False) for _ in range(n_batches + 1)]
-    sub = ws.subset(np.concatenate(ids))
     stepwise = recipe == "improved"
+    if stepwise:  # as it trains: batches of similar-sized windows (predictor.train.size_bucketed_batches)
+        from predictor.train import size_bucketed_batches
+
+        epoch = size_bucketed_batches(ws, rng.permutation(len(ws)), batch_windows, np.random.default_rng([seed, 2]))
+        ids = [epoch[p] for p in rng.choice(len(epoch), size=min(n_batches + 1, len(epoch)), replace=False)]
+    else:  # as it trains: random windows
+        ids = [rng.choice(len(ws), size=min(batch_windows, len(ws)), replace=False) for _ in range(n_batches + 1)]
+    sub = ws.subset(np.concatenate(ids))
     t0 = time.perf_counter()
     att = window_attention(scorer, sub) if fusion != "none" and not stepwise else None
     pre = time.perf_counter() - t0
@@ -71,7 +78,7 @@ def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed
     for k in range(n_batches + 1):
         batches.append(make_batch(sub, np.arange(start, start + len(ids[k])), att))
         start += len(ids[k])
-    per_batch, macs = [], []
+    seconds, macs, frames = 0.0, 0.0, 0
     cfg = model.config
     for k, b in enumerate(batches):
         t = time.process_time()  # CPU time: robust to other processes on a shared machine
@@ -86,16 +93,15 @@ def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed
         torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
         opt.step()
         if k > 0:  # first batch = warm-up
-            frames = b.positions.shape[0] * (b.positions.shape[1] - 1)
-            per_batch.append(1000.0 * (time.process_time() - t) / frames)
+            seconds += time.process_time() - t
             N, T = b.positions.shape[:2]
-            work = 3 * network_macs(cfg, N, T - 2 if stepwise else T - 1)  # improved: from frame 1
+            frames += N * (T - 1)
+            macs += 3 * network_macs(cfg, N, T - 2 if stepwise else T - 1)  # improved: from frame 1
             if stepwise and fusion != "none":
                 P = b.pairs.max_size
                 cols = P if scorer.nearest_k is None else min(scorer.nearest_k, P)
-                work += scorer_macs(scorer, b.pairs.n_windows * P, cols, T - 1)
-            macs.append(work / frames)
-    return float(np.median(per_batch)), pre, float(np.median(macs))
+                macs += scorer_macs(scorer, b.pairs.n_windows * P, cols, T - 1)
+    return 1000.0 * seconds / frames, pre, macs / frames
 
 
 def synthetic_scene(n: int, obs_len: int, seed: int) -> torch.Tensor:
@@ -226,7 +232,7 @@ def main(argv: list[str] | None = None) -> None:
         ms, pre, macs = train_cost(ws, fusion, scorer, args.batch_windows, args.batches, seed=0, recipe=recipe)
         epoch_s = ms * total_frames / 1000.0
         verdict = "OK" if ms <= TARGET_MS else "ABOVE TARGET"
-        print(f"[{fusion:8s}] recipe {recipe}: training {ms:.4f} ms CPU / pedestrian-frame (median; fwd+bwd+step; "
+        print(f"[{fusion:8s}] recipe {recipe}: training {ms:.4f} ms CPU / pedestrian-frame (fwd+bwd+step; "
               f"reference {REFERENCE_MS}, "
               f"target <= {TARGET_MS}: {verdict}); epoch ~{epoch_s:.1f} s (extrapolated from {args.batches} "
               f"batches of {args.batch_windows} windows); scorer precompute {pre:.2f} s for "
