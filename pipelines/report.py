@@ -38,6 +38,7 @@ MODEL_ORDER = [
     "Social-LSTM",
     "Attention-Social-LSTM (embed)",
     "Attention-Social-LSTM (weighted)",
+    "Attention-Social-LSTM (embed) [random scorer]",
     "Social-LSTM [improved]",
     "Attention-Social-LSTM (embed) [improved]",
     "Attention-Social-LSTM (weighted) [improved]",
