@@ -1,0 +1,66 @@
+train:
+  lr: 0.003
+  rmsprop_alpha: 0.99
+  epochs: 30
+  batch_windows: 16
+  warmup_steps: 100
+  grad_clip: 10.0
+  loss_from_frame: 1
+  device: cpu
+  num_threads: 1
+  checkpoint_dir: checkpoints
+  attention_cache_dir: ${hydra:runtime.cwd}/.cache/attention
+  progress_bar: false
+  eval_batch_windows: 256
+  eval_max_pairs: 400000
+  optimizer: rmsprop
+  weight_decay: 0.0
+  schedule: constant
+  min_lr_ratio: 0.0
+  loss: teacher_forced_nll
+  nll_weight: 0.01
+  fde_weight: 0.0
+  augment: none
+  patience: 0
+  mirror_in_training: true
+seed: 2
+study_cell: paper_random
+resume: true
+scorer:
+  kind: random
+  path: null
+  seed: 0
+  temperature: 1.0
+  nearest_k: null
+eval:
+  n_samples: 20
+  plots: false
+  trajectory_plots: 4
+data:
+  root: null
+  fold: zara2
+  obs_len: 8
+  pred_len: 12
+  dt: 0.4
+  frame_step: null
+  min_peds: 2
+  cache_dir: ${hydra:runtime.cwd}/.cache/windows
+  name: eth_ucy
+predictor:
+  fusion: embed
+  embedding_dim: 64
+  hidden_dim: 128
+  grid_size: 4
+  neighborhood_size: 4.0
+  dropout: 0.1
+  log_sigma_min: -6.0
+  log_sigma_max: 3.0
+  rho_max: 0.9999
+  frame: world
+  cv_residual: false
+  reflect_average: false
+  still_speed: 0.0
+  sampling: step
+  name: social_lstm
+recipe_name: paper
+preset_name: paper
