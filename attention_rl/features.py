@@ -371,12 +371,7 @@ def frame_features(
     order = None
     if nearest_k is not None:  # keep each target's k nearest: the features below for those pairs only
         order = nearest_order(dist - r_sum, mask, nearest_k)  # (..., Q, k')
-
-        def take(t: Tensor) -> Tensor:
-            return torch.gather(t, -1, order) if t.ndim == order.ndim else \
-                torch.gather(t, -2, order[..., None].expand(*order.shape, t.shape[-1]))
-
-        d, vel_j, r_j, r_sum, dist, mask = (take(t) for t in (d, vel_j, r_j, r_sum, dist, mask))
+        d, vel_j, r_j, r_sum, dist, mask = (gather_neighbours(t, order) for t in (d, vel_j, r_j, r_sum, dist, mask))
         maskf = mask.to(pos.dtype)[..., None]
     local = (torch.stack((d, vel_j), dim=-2) @ frames_i[..., :, None, :, :]).flatten(-2)  # px, py, vx, vy
     pair = torch.cat((local, r_j[..., None], (dist - r_sum)[..., None], r_sum[..., None]), dim=-1) * maskf
@@ -384,8 +379,7 @@ def frame_features(
     maps = _local_maps(pos, vel, frames, pres, spec)[..., None, :, :]  # (..., 1, P, map_dim)
     if not maps_by_neighbour:  # one map per pair (..., Q, P or k', map_dim)
         if order is not None:
-            maps = torch.gather(maps.expand(*mask.shape[:-1], *maps.shape[-2:]), -2,
-                                order[..., None].expand(*order.shape, maps.shape[-1]))
+            maps = gather_neighbours(maps, order)
         maps = maps * maskf
 
     self_feats = torch.stack((sp_i, r_i), dim=-1) * pres_i[..., None]
@@ -462,6 +456,15 @@ def last_headings(
     else:
         init = torch.broadcast_to(_as_float(initial, "initial", vel.device)[..., None, :], angle.shape)
     return torch.where(last >= 0, filled, init)
+
+
+def gather_neighbours(values: Tensor, neighbours: Tensor) -> Tensor:
+    """Per-pair values (..., Q, P) or (..., Q, P, m) (or per neighbour, (..., 1, P, m)) at each target's
+    listed neighbours ``neighbours`` (..., Q, k) -> (..., Q, k) or (..., Q, k, m)."""
+    if values.ndim == neighbours.ndim:
+        return torch.gather(values, -1, neighbours)
+    values = values.expand(*neighbours.shape[:-1], *values.shape[-2:])  # by neighbour: a view per target
+    return torch.gather(values, -2, neighbours[..., None].expand(*neighbours.shape, values.shape[-1]))
 
 
 def nearest_order(distance: Tensor, mask: Tensor, k: int) -> Tensor:

@@ -13,7 +13,7 @@ import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import Tensor, nn
 
-from attention_rl.features import GOAL_DIM, SELF_DIM, Features, FeatureSpec
+from attention_rl.features import GOAL_DIM, SELF_DIM, Features, FeatureSpec, gather_neighbours
 from attention_rl.obs import observation_features
 
 DEFAULT_MLP1 = (150, 100)
@@ -145,9 +145,7 @@ class AttentionScorer(nn.Module):
             # 128 frames x 12 pedestrians, k = 5, 15 -> 9.5 ms)
             maps = features.maps
             if maps.shape[-3] == 1:  # by neighbour -> per pair
-                idx = features.neighbours
-                maps = torch.gather(maps.expand(*idx.shape[:-1], *maps.shape[-2:]), -2,
-                                    idx[..., None].expand(*idx.shape, maps.shape[-1]))
+                maps = gather_neighbours(maps, features.neighbours)
             x = torch.cat((self_feats[..., :, None, :].expand(*pair.shape[:-1], d_self), pair, maps), dim=-1)
             hidden = nn.functional.linear(x, w, first.bias)
         else:

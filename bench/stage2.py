@@ -99,8 +99,7 @@ def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed
             macs += 3 * network_macs(cfg, N, T - 2 if stepwise else T - 1)  # improved: from frame 1
             if stepwise and fusion != "none":
                 P = b.pairs.max_size
-                cols = P if scorer.nearest_k is None else min(scorer.nearest_k, P)
-                macs += scorer_macs(scorer, b.pairs.n_windows * P, cols, T - 1)
+                macs += scorer_macs(scorer, b.pairs.n_windows * P, scorer_columns(scorer, P), T - 1)
     return 1000.0 * seconds / frames, pre, macs / frames
 
 
@@ -144,6 +143,12 @@ def network_macs(config: ModelConfig, rows: int, steps: int) -> int:
     per_row = 2 * E + H * E + G2 * E * E + (G2 * E * E if config.fusion == "embed" else 0) \
         + (parts * E + H) * 4 * H + H * 5
     return per_row * rows * steps
+
+
+def scorer_columns(scorer, pedestrians: int) -> int:
+    """Neighbour columns per target the scorer computes in a frame of ``pedestrians``: all of them (the
+    masked diagonal too), or min(k, P) with ``nearest_k``."""
+    return pedestrians if scorer.nearest_k is None else min(scorer.nearest_k, pedestrians)
 
 
 def scorer_macs(scorer, targets: int, pairs_per_target: int, frames: int) -> int:
@@ -196,9 +201,7 @@ def rollout_arithmetic(scorer, fusion: str, recipe: str, n_peds: int, rate: floa
     steps = (obs_len - 1 if cfg.stepwise_frames else obs_len) + pred_len - 1
     macs = network_macs(cfg, n_peds * copies, steps)
     if cfg.uses_attention:
-        # columns per target as computed: all P (the masked diagonal too), or min(k, P)
-        k = n_peds if scorer.nearest_k is None else min(scorer.nearest_k, n_peds)
-        macs += scorer_macs(scorer, n_peds * copies, k, obs_len + pred_len - 1)
+        macs += scorer_macs(scorer, n_peds * copies, scorer_columns(scorer, n_peds), obs_len + pred_len - 1)
     return float(macs), macs / rate
 
 

@@ -8,12 +8,5 @@
 # Same rules as sweep.sh: runs land in THIS checkout's results/attention_study/runs/, a finished run is skipped,
 # an unfinished one resumes; JOBS parallel jobs (default 2), one torch thread each.
 set -euo pipefail
-here="$(cd "$(dirname "$0")/../.." && pwd)"
-study="$(cd "${1:?usage: sweep_followup.sh <worktree of the follow-up commit>}" && pwd)"
-py="${PYTHON:-$here/.venv/bin/python}"
-out="$here/results/attention_study/runs"
-cd "$study"
-export PYTHONPATH="$study"
-"$py" -m pipelines.stage2_predict -m seed=0,1,2 study=improved_embed_near5 data.fold=eth,hotel,univ,zara1,zara2 \
-  train.num_threads=1 train.progress_bar=false eval.plots=false resume=true hydra.launcher.n_jobs="${JOBS:-2}" \
-  "hydra.sweep.dir=$out" 'hydra.sweep.subdir=${study_cell}/${data.fold}_seed${seed}'
+exec bash "$(dirname "$0")/sweep_cell.sh" "${1:?usage: sweep_followup.sh <worktree of the follow-up commit>}" \
+  improved_embed_near5 0,1,2
