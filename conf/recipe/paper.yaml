@@ -9,6 +9,8 @@ predictor:
   reflect_average: false
   still_speed: 0.0
   sampling: step
+scorer:
+  nearest_k: null           # every neighbour, as the paper
 train:
   optimizer: rmsprop
   lr: 0.003

@@ -7,3 +7,4 @@ predictor:
   fusion: embed
 scorer:
   kind: random
+  nearest_k: null   # every neighbour: the study ran before the improved recipe's default became 5
