@@ -232,17 +232,18 @@ def _local_map_sums(pos: Tensor, vel: Tensor, frames: Tensor, present: Tensor, s
     pedestrian to fixed others (the look-ahead ego) can reuse the sums of the others."""
     P = pos.shape[-2]
     n = spec.cell_count
-    # rows (p_k - p_j) and v_k for every (j, k), both rotated into j's frame by one matmul
+    # rows (p_k - p_j) and v_k for every (j, k), both rotated into j's frame by one matmul per j (2 P_k x 2 rows
+    # times j's 2 x 2 frame: far fewer, bigger products than one 2 x 2 product per pair)
     rel = pos[..., None, :, :] - pos[..., :, None, :]
-    # (..., P_j, P_k, 2 [pos, vel], 2)
-    both = torch.stack(torch.broadcast_tensors(rel, vel[..., None, :, :]), dim=-2) @ frames[..., :, None, :, :]
-    idx = torch.floor(both[..., 0, :] / spec.cell_size + n / 2)
+    both = torch.cat((rel, vel[..., None, :, :].expand(rel.shape)), dim=-2) @ frames  # (..., P_j, 2 P_k, 2)
+    rel_local, vel_local = both[..., :P, :], both[..., P:, :]
+    idx = torch.floor(rel_local / spec.cell_size + n / 2)
     eye = torch.eye(P, dtype=torch.bool, device=pos.device)
     valid = ((idx >= 0) & (idx < n)).all(dim=-1) & present[..., :, None] & present[..., None, :] & ~eye
     cell = idx[..., 1] * n + idx[..., 0]
     cell = torch.where(valid, cell, torch.full_like(cell, n * n)).long()  # n*n = dump bin for ignored points
     validf = valid.to(pos.dtype)[..., None]
-    src = torch.cat((validf, both[..., 1, :] * validf), dim=-1)  # (..., P_j, P_k, 3): count, vx, vy
+    src = torch.cat((validf, vel_local * validf), dim=-1)  # (..., P_j, P_k, 3): count, vx, vy
     sums = torch.zeros((*cell.shape[:-1], n * n + 1, 3), dtype=pos.dtype, device=pos.device)
     sums.scatter_add_(-2, cell[..., None].expand(src.shape), src)
     return sums[..., : n * n, :].transpose(-1, -2)  # (..., P_j, 3, n*n): channel-major
@@ -373,7 +374,9 @@ def frame_features(
         order = nearest_order(dist - r_sum, mask, nearest_k)  # (..., Q, k')
         d, vel_j, r_j, r_sum, dist, mask = (gather_neighbours(t, order) for t in (d, vel_j, r_j, r_sum, dist, mask))
         maskf = mask.to(pos.dtype)[..., None]
-    local = (torch.stack((d, vel_j), dim=-2) @ frames_i[..., :, None, :, :]).flatten(-2)  # px, py, vx, vy
+    K = d.shape[-2]  # both rotated into the target's frame by one (2K x 2) @ (2 x 2) product per target
+    local = (torch.cat((d, vel_j), dim=-2) @ frames_i).unflatten(-2, (2, K)).transpose(-3, -2).flatten(-2)
+    #       (..., Q, K, 4): px, py, vx, vy
     pair = torch.cat((local, r_j[..., None], (dist - r_sum)[..., None], r_sum[..., None]), dim=-1) * maskf
 
     maps = _local_maps(pos, vel, frames, pres, spec)[..., None, :, :]  # (..., 1, P, map_dim)

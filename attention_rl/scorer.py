@@ -27,7 +27,10 @@ from attention_rl.features import FeatureSpec, frame_features
 from attention_rl.networks import AttentionScorer, ValueNetwork
 
 FORMAT_VERSION = 1
-PAIRS_PER_CHUNK = 200_000  # (frame, target, neighbour) rows per forward pass: bounds memory on big scenes
+# (frame, target, neighbour) rows per forward pass. Small enough that a chunk's intermediates stay in the CPU's
+# cache: elementwise ops on tensors of a few MB run at memory speed, several times slower per element
+# (measured, one thread: 16 frames of 50 pedestrians, every neighbour, 95 -> 50 ms; bench/stage2.py).
+PAIRS_PER_CHUNK = 8192
 _KEYS = ("format_version", "feature_spec", "network", "state_dict", "provenance")
 
 
@@ -184,12 +187,13 @@ class FrozenScorer:
         (see ``features.last_headings``). With ``return_logits`` returns (weights, logits), the
         logits being 0 outside the mask. With ``nearest_k`` (:meth:`restrict`) only each target's k
         nearest neighbours get weights. All frames are computed vectorised, in chunks of frames
-        so that memory stays bounded (PAIRS_PER_CHUNK rows at a time).
+        so that memory stays bounded and in cache (PAIRS_PER_CHUNK rows at a time).
         """
         pos, vel, pres, rad, head, single = attention_inputs(self.device, positions, velocities, present, radii,
                                                              headings)
         T, P = pos.shape[:2]
-        step = max(1, PAIRS_PER_CHUNK // max(1, P * P))
+        pairs_per_frame = P * (P if self.nearest_k is None else min(self.nearest_k, P))
+        step = max(1, PAIRS_PER_CHUNK // max(1, pairs_per_frame))
         w_out, l_out = [], []
         for a in range(0, T, step):
             sl = slice(a, a + step)

@@ -160,10 +160,11 @@ def _frames(model: SocialLSTM, velocities: Tensor, headings: Tensor) -> Tensor:
 def _step(model: SocialLSTM, d: Tensor, pos: Tensor, frames: Tensor, state: tuple[Tensor, Tensor],
           pairs: PairIndex, attention: Tensor | None) -> tuple[Tensor, tuple[Tensor, Tensor]]:
     """One LSTM step with the displacement and the social grid in each target's frame."""
-    offsets = to_local(pos[pairs.j] - pos[pairs.i], frames[pairs.i])
-    # snap to GRID_SNAP metres before the floor: a neighbour exactly on a cell border (walking exactly in line
-    # with the target, common in interpolated annotations) would otherwise change cell under a rotation
-    cells = grid_cells_from_offsets(torch.round(offsets / GRID_SNAP) * GRID_SNAP, pairs, model.config)
+    with torch.no_grad():  # cell indices are integers: no gradient (autograd would carry zeros through E pairs)
+        offsets = to_local(pos.index_select(0, pairs.j) - pos.index_select(0, pairs.i), frames.index_select(0, pairs.i))
+        # snap to GRID_SNAP metres before the floor: a neighbour exactly on a cell border (walking exactly in line
+        # with the target, common in interpolated annotations) would otherwise change cell under a rotation
+        cells = grid_cells_from_offsets(torch.round(offsets / GRID_SNAP) * GRID_SNAP, pairs, model.config)
     return model.step(to_local(d, frames), pos, state, pairs, attention, cells)
 
 
@@ -193,7 +194,7 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
     Differentiable (the caller picks grad mode and train/eval mode); frames ``positions[:, obs_len:]``
     are never read. Scorer inputs come from observed and fed-back positions only, without gradient.
     ``reflect_average`` overrides the model's setting (training may run one copy on reflected scenes)."""
-    from predictor.scene import SceneFrames, scene_frames, scorer_features, scorer_weights
+    from predictor.scene import SceneFrames, present_mask, scene_frames, scorer_features, scorer_weights, to_padded
 
     cfg = model.config
     if positions.ndim != 3 or positions.shape[1] < obs_len or positions.shape[0] != pairs.n_peds:
@@ -240,8 +241,6 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
     E = pairs.n_pairs
     scorer_heading = None
     if use_att:
-        from predictor.scene import to_padded
-
         with torch.no_grad():
             fr = scene_frames(x.float(), pairs_k, dt, scorer.spec.speed_eps,
                               initial_headings=to_padded(init.float(), pairs_k))
@@ -250,7 +249,8 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
             head_steps.append(fr.headings[:W])
             if inspect:
                 feats.append(scorer_features(scorer, fr))
-            scorer_heading = fr.headings[:, -1]
+            scorer_heading = fr.headings[:, -1].reshape(-1)[pairs_k.slot]  # rows
+        present = present_mask(pairs_k)
 
     state = tuple(h.to(dtype) for h in model.init_state(rows, dev))
     out = None
@@ -261,9 +261,8 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
 
     cur_frames, cur_heading, last = frames_obs[-1], heading[-1], x[:, -1]
     cur_d_w, last_w = x_w[:, -1] - x_w[:, -2], x_w[:, -1]  # world: CV is exact there
-    mirror_cov = x.new_tensor(_MIRROR_COV)
     inputs = list(obs.unbind(1))
-    preds, means, covs = [], [], []
+    preds, means, steps = [], [], []
     per_trajectory = sample and cfg.sampling == "trajectory" and teacher is None
     if per_trajectory:
         sample = False  # the deterministic rollout, then one correlated draw per trajectory (below)
@@ -273,17 +272,15 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
         mean = to_world(g.mu, to_w)
         if cfg.cv_residual:
             mean = cur_d_w + mean  # exactly CV where the residual is 0
-        cov = to_w @ local_covariance(g) @ to_w.transpose(-1, -2)
         if copies == 2:
             mean = 0.5 * (mean[:N] + mirror(mean[N:]))
-            cov = 0.5 * (cov[:N] + cov[N:] * mirror_cov)
         mean = torch.where(still[:N, None], torch.zeros_like(mean), mean)  # standing: exactly still, no drift
         means.append(mean)
-        covs.append(cov)
+        steps.append((g, to_w))
         if teacher is not None:
             d_new = teacher[:, k].to(device=dev, dtype=dtype) - last_w[:N]
         elif sample:
-            d_new = mean + sample_noise(cov, generator)
+            d_new = mean + sample_noise(world_covariances(steps[-1:], copies, N)[:, 0], generator)
         else:
             d_new = mean
         new = last_w[:N] + d_new
@@ -300,33 +297,48 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
         att = None
         if use_att:
             with torch.no_grad():
-                fr = scene_frames(torch.stack((last, new_c), dim=1).detach().float(), pairs_k, dt,
-                                  scorer.spec.speed_eps, initial_headings=scorer_heading)
-                one = slice(1, 2)
-                att = scorer_weights(scorer, fr, pairs_k, one)[0].to(dtype)
+                # the scorer's view of this frame from the model's own kinematics: position, velocity
+                # (x^t - x^(t-1)) / dt and the heading forward-filled by the scorer's speed threshold, padded
+                scorer_heading = cur_heading if scorer.spec.speed_eps == FRAME_SPEED_EPS else last_headings(
+                    (d_c / dt)[None], every[:1], scorer.spec.speed_eps, initial=scorer_heading)[0].to(dtype)
+                fr = SceneFrames(*(to_padded(v.detach().float(), pairs_k)[:, None] for v in (new_c, d_c / dt,
+                                                                                             scorer_heading)),
+                                 present[:, None])
+                att = scorer_weights(scorer, fr, pairs_k)[0].to(dtype)
                 att_steps.append(att)
-                vel_steps.append(fr.velocities[:W, one])
-                head_steps.append(fr.headings[:W, one])
+                vel_steps.append(fr.velocities[:W])
+                head_steps.append(fr.headings[:W])
                 if inspect:
-                    feats.append(scorer_features(scorer, SceneFrames(*(v[:, one] for v in (
-                        fr.positions, fr.velocities, fr.headings, fr.present)))))
-                scorer_heading = fr.headings[:, -1]
+                    feats.append(scorer_features(scorer, fr))
         out, state = _step(model, d_c, new_c, cur_frames, state, pairs_k, att)
         last = new_c
     predictions = torch.stack(preds, dim=1)
+    covs = world_covariances(steps, copies, N)  # all steps at once: fewer, bigger ops than one per step
     if per_trajectory:
         # one standard normal draw z per trajectory: offsets sum_{m<=k} L_m z, L_m the Cholesky factor of step
         # m's covariance. Step errors of a walker are strongly correlated (a turn, a slower pace); feeding an
         # independent draw back each step through the CV base made the spread grow wrongly (HOTEL validation,
         # best-of-20 ADE/FDE: 0.42/0.67 fed back, 0.33/0.60 independent, 0.27/0.48 correlated).
         z = torch.randn((N, 1, 2, 1), generator=generator, dtype=dtype, device=dev)
-        predictions = predictions + correlated_offsets(torch.stack(covs, dim=1), z)
+        predictions = predictions + correlated_offsets(covs, z)
     return LocalRollout(
         predictions=predictions, inputs=torch.stack(inputs, dim=1),
-        mean_displacements=torch.stack(means, dim=1), covariances=torch.stack(covs, dim=1),
+        mean_displacements=torch.stack(means, dim=1), covariances=covs,
         attention=torch.stack(att_steps)[:, :E] if use_att else None,
         velocities=torch.cat(vel_steps, dim=1) if use_att else None,
         headings=torch.cat(head_steps, dim=1) if use_att else None, features=feats)
+
+
+def world_covariances(steps: list[tuple[Gaussian2D, Tensor]], copies: int, n: int) -> Tensor:
+    """World covariances (n, steps, 2, 2) of the rollout's steps, each a (local Gaussian, frame -> world rotation)
+    of all rows (copies x n): rotated to the world, the mirror copy's reflected back and averaged with the
+    scene's (``copies == 2``)."""
+    g = Gaussian2D(*(torch.stack(parts, dim=1) for parts in zip(*((s.mu, s.log_sigma, s.rho) for s, _ in steps))))
+    to_w = torch.stack([t for _, t in steps], dim=1)
+    cov = to_w @ local_covariance(g) @ to_w.transpose(-1, -2)
+    if copies == 2:
+        cov = 0.5 * (cov[:n] + cov[n:] * cov.new_tensor(_MIRROR_COV))
+    return cov
 
 
 def correlated_offsets(cov: Tensor, z: Tensor) -> Tensor:

@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -150,15 +151,15 @@ class PairIndex:
     def n_pairs(self) -> int:
         return int(self.i.numel())
 
-    @property
+    @cached_property
     def slot(self) -> Tensor:
-        """Row -> flat index into a (W * P_max) padded layout."""
+        """Row -> flat index into a (W * P_max) padded layout (computed once: every rollout step reads it)."""
         return self.window * self.max_size + self.local
 
-    @property
+    @cached_property
     def pair_slot(self) -> Tensor:
-        """Pair -> flat index into a (W, P_max, P_max) attention array."""
-        return (self.window[self.i] * self.max_size + self.local[self.i]) * self.max_size + self.local[self.j]
+        """Pair -> flat index into a (W, P_max, P_max) attention array (computed once)."""
+        return self.slot.index_select(0, self.i) * self.max_size + self.local.index_select(0, self.j)
 
     @classmethod
     def from_sizes(cls, sizes: Tensor | np.ndarray | list[int]) -> "PairIndex":
@@ -202,7 +203,8 @@ def grid_cells(positions: Tensor, pairs: PairIndex, config: ModelConfig) -> tupl
     positions (..., N, 2) -> (inside (..., E) bool, index (..., E) long = i * G^2 + iy * G + ix;
     the index is only meaningful where ``inside``).
     """
-    return grid_cells_from_offsets(positions[..., pairs.j, :] - positions[..., pairs.i, :], pairs, config)
+    return grid_cells_from_offsets(positions.index_select(-2, pairs.j) - positions.index_select(-2, pairs.i), pairs,
+                                   config)
 
 
 def grid_cells_from_offsets(d: Tensor, pairs: PairIndex, config: ModelConfig) -> tuple[Tensor, Tensor]:
@@ -322,18 +324,19 @@ class SocialLSTM(nn.Module):
             raise ValueError(f"predictor.fusion={cfg.fusion!r} needs attention weights")
         inside, index = cells if cells is not None else grid_cells(positions, pairs, cfg)
         sel = torch.nonzero(inside).squeeze(-1)
-        idx = index[sel]
-        neigh = pairs.j[sel]
+        # index_select, not t[sel]: the same gather, several times faster on these 1-D row indices
+        idx = index.index_select(0, sel)
+        neigh = pairs.j.index_select(0, sel)
 
         parts = [self.dropout(torch.relu(self.position_embedding(displacement)))]
         e_h = torch.relu(self.hidden_embedding(h))
-        vals = e_h[neigh]
+        vals = e_h.index_select(0, neigh)
         if cfg.fusion == "weighted":
-            vals = vals * attention[sel].unsqueeze(-1)  # type: ignore[index]
+            vals = vals * attention.index_select(0, sel).unsqueeze(-1)  # type: ignore[union-attr]
         social = pool(vals, idx, N, cfg)
         parts.append(self.dropout(torch.relu(self.social_embedding(social))))
         if cfg.fusion == "embed":
-            a = torch.relu(self.attention_input(attention[sel].unsqueeze(-1)))  # type: ignore[index]
+            a = torch.relu(self.attention_input(attention.index_select(0, sel).unsqueeze(-1)))  # type: ignore[union-attr]
             parts.append(self.dropout(torch.relu(self.attention_embedding(pool(a, idx, N, cfg)))))
         h, c = self.cell(torch.cat(parts, dim=-1), (h, c))
         return self.output(h), (h, c)

@@ -62,7 +62,7 @@ def scorer_weights(scorer: Any, frames: SceneFrames, pairs: PairIndex, frame_ids
     w = scorer.attention(pos.reshape(W * T, P, 2), vel.reshape(W * T, P, 2), pres.reshape(W * T, P),
                          headings=head.reshape(W * T, P))
     w = w.to(pos.device).view(W, T, P * P).transpose(0, 1).reshape(T, W * P * P)
-    return w[:, pairs.pair_slot]
+    return w.index_select(1, pairs.pair_slot)
 
 
 def scorer_features(scorer: Any, frames: SceneFrames) -> Features:

@@ -250,16 +250,17 @@ def test_a_control_checkpoint_rebuilds_its_scorer_and_checks_it() -> None:
 
 
 def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_path: Path) -> None:
-    """results/attention_study.csv's (improved, zara1, embed, default, 0) row and pipelines.evaluate on the
-    shipped predictor/assets/zara1_embed.pt agree: the shipped model is the study's seed-0 model."""
+    """results/attention_study.csv's (improved, zara1, embed, default+nearest5, 0) row and pipelines.evaluate on
+    the shipped predictor/assets/zara1_embed.pt agree: the shipped model is the study's seed-0 model of the
+    default recipe (the trained scorer on each target's 5 nearest neighbours)."""
     import subprocess
     import sys
 
     repo = Path(__file__).resolve().parents[1]
     table = pd.read_csv(repo / "results" / "attention_study.csv")
     row = table[(table.recipe == "improved") & (table.fold == "zara1") & (table.fusion == "embed")
-                & (table.scorer == "default") & (table.seed == 0)]
-    assert len(row) == 1, "the study's seed-0 zara1 embed run has not landed in results/attention_study.csv"
+                & (table.scorer == "default+nearest5") & (table.seed == 0)]
+    assert len(row) == 1, "the study's seed-0 zara1 embed (nearest 5) run has not landed in results/attention_study.csv"
     subprocess.run([sys.executable, "-m", "pipelines.evaluate", "checkpoint=predictor/assets/zara1_embed.pt",
                     "data=eth_ucy", "data.fold=zara1", f"hydra.run.dir={tmp_path}"], cwd=repo, check=True,
                    capture_output=True)

@@ -1,10 +1,6 @@
 # Hydra config of the run that made this model. Its command line was
-#   python -m pipelines.stage2_predict data.fold=zara2 predictor.fusion=embed seed=0 train.num_threads=1 train.progress_bar=False resume=True
-# scorer fingerprint 5146fc278bc19330363dc516cfba5b021702dbcde86e2e6e18f7dc878a2563a8 (shipped as attention_rl/assets/scorer.pt when exported)
-seed: 0
-resume: true
-scorer:
-  path: null
+#   python -m pipelines.stage2_predict seed=0 study=improved_embed_near5 data.fold=zara2 train.num_threads=1 train.progress_bar=False eval.plots=False resume=True
+# scorer fingerprint f50d6e959bfec27b489db00c500c8fc74e88b826df2e2ee1f2c9273ac65d073c (shipped as attention_rl/assets/scorer.pt when exported)
 train:
   lr: 0.001
   rmsprop_alpha: 0.99
@@ -17,9 +13,9 @@ train:
   num_threads: 1
   checkpoint_dir: checkpoints
   attention_cache_dir: ${hydra:runtime.cwd}/.cache/attention
+  progress_bar: false
   eval_batch_windows: 256
   eval_max_pairs: 400000
-  progress_bar: false
   optimizer: adamw
   weight_decay: 0.0001
   schedule: cosine
@@ -28,14 +24,22 @@ train:
   nll_weight: 0.01
   fde_weight: 0.0
   augment: reflect
-  mirror_in_training: false
   patience: 0
+  mirror_in_training: false
+seed: 0
+study_cell: improved_embed_near5
+resume: true
+scorer:
+  kind: trained
+  path: null
+  seed: 0
+  temperature: 1.0
+  nearest_k: 5
 eval:
   n_samples: 20
-  plots: true
+  plots: false
   trajectory_plots: 4
 data:
-  name: eth_ucy
   root: null
   fold: zara2
   obs_len: 8
@@ -44,8 +48,8 @@ data:
   frame_step: null
   min_peds: 2
   cache_dir: ${hydra:runtime.cwd}/.cache/windows
+  name: eth_ucy
 predictor:
-  name: social_lstm
   fusion: embed
   embedding_dim: 64
   hidden_dim: 128
@@ -60,5 +64,6 @@ predictor:
   reflect_average: true
   still_speed: 0.05
   sampling: trajectory
+  name: social_lstm
 recipe_name: improved
 preset_name: paper
