@@ -461,6 +461,14 @@ def last_headings(
     return torch.where(last >= 0, filled, init)
 
 
+def next_headings(velocities: Tensor, previous: Tensor, speed_eps: float = FeatureSpec.speed_eps) -> Tensor:
+    """One more frame of :func:`last_headings` for pedestrians present in it: the direction (..., P) of
+    ``velocities`` (..., P, 2) where they move (speed >= speed_eps), else ``previous`` carried on. A rollout
+    adds frames one at a time; this is the same rule without the cumulative scan over all frames."""
+    moving = torch.linalg.vector_norm(velocities, dim=-1) >= speed_eps
+    return torch.where(moving, torch.atan2(velocities[..., 1], velocities[..., 0]), previous)
+
+
 def gather_neighbours(values: Tensor, neighbours: Tensor) -> Tensor:
     """Per-pair values (..., Q, P) or (..., Q, P, m) (or per neighbour, (..., 1, P, m)) at each target's
     listed neighbours ``neighbours`` (..., Q, k) -> (..., Q, k) or (..., Q, k, m)."""

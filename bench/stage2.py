@@ -1,10 +1,13 @@
 """Stage 2 speed: training cost per pedestrian-frame, seconds per epoch, rollout time, evaluation time.
 
-``python -m bench.stage2 [--fold eth] [--batches 24] [--threads 1] [--nearest-k K] [--evaluate CHECKPOINT]``
+``python -m bench.stage2 [--fold eth] [--batches 24] [--threads 1] [--nearest-k recipe|all|K] [--evaluate CHECKPOINT]``
 
 All figures are CPU seconds of this process (``time.process_time``), so that they say what the work costs
 also on a machine whose other core is busy (wall time would also count the waiting); the evaluation prints
 its wall time as well.
+
+Each recipe's scorer attends to the neighbours its config says (``conf/recipe/*.yaml``, ``scorer.nearest_k``:
+``improved`` the 5 nearest, ``paper`` every neighbour) unless ``--nearest-k`` sets one rule for both.
 
 * training cost = forward + backward + optimiser step on whole-window batches of the fold's train split,
   divided by the pedestrian-frames processed (all measured batches together, as an epoch adds them up; one
@@ -111,15 +114,27 @@ def synthetic_scene(n: int, obs_len: int, seed: int) -> torch.Tensor:
     return start[:, None, :] + t * vel[:, None, :]
 
 
-def recipe_model_config(recipe: str, fusion: str) -> ModelConfig:
-    """The network of ``conf/recipe/<recipe>.yaml`` (its ``predictor`` block) with the given fusion."""
+def recipe_block(recipe: str, block: str) -> dict:
+    """One block (``predictor``, ``scorer``...) of ``conf/recipe/<recipe>.yaml``, {} if it has none."""
     from pathlib import Path
 
     from omegaconf import OmegaConf
 
-    block = OmegaConf.to_container(OmegaConf.load(Path(__file__).resolve().parent.parent / "conf" / "recipe"
-                                                  / f"{recipe}.yaml")).get("predictor", {})
-    return ModelConfig(**{**block, "fusion": fusion})
+    path = Path(__file__).resolve().parent.parent / "conf" / "recipe" / f"{recipe}.yaml"
+    return OmegaConf.to_container(OmegaConf.load(path)).get(block) or {}
+
+
+def recipe_model_config(recipe: str, fusion: str) -> ModelConfig:
+    """The network of ``conf/recipe/<recipe>.yaml`` (its ``predictor`` block) with the given fusion."""
+    return ModelConfig(**{**recipe_block(recipe, "predictor"), "fusion": fusion})
+
+
+def recipe_nearest_k(recipe: str, choice: str) -> int | None:
+    """The scorer's ``nearest_k`` for a recipe: its config's (``choice='recipe'``), every neighbour (``all``),
+    or the given k."""
+    if choice == "recipe":
+        return recipe_block(recipe, "scorer").get("nearest_k")
+    return None if choice == "all" else int(choice)
 
 
 def rollout_time(scorer, fusion: str, n_peds: int, repeats: int = 3, recipe: str = "paper") -> float:
@@ -213,8 +228,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--scorer", default=None, help="scorer file (default: a random scorer, same cost)")
     ap.add_argument("--fusions", default=",".join(FUSIONS))
-    ap.add_argument("--nearest-k", type=int, default=None,
-                    help="limit the scorer to each target's k nearest neighbours (scorer.nearest_k)")
+    ap.add_argument("--nearest-k", default="recipe",
+                    help="recipe (each recipe's scorer.nearest_k, the default) | all (every neighbour) | K")
     ap.add_argument("--evaluate", default=None, help="a stage 2 checkpoint to time a whole evaluation of")
     ap.add_argument("--evaluate-fold", default="univ")
     ap.add_argument("--skip-training", action="store_true", help="only the rollout (and --evaluate) figures")
@@ -222,17 +237,22 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(args.threads)
     from predictor.data import DataConfig, load_split
 
-    scorer = (load_scorer(args.scorer) if args.scorer else random_scorer(0)).restrict(args.nearest_k)
+    def scorer_of(recipe: str):  # a fresh scorer per recipe: restrict() sets the scorer it is called on
+        return (load_scorer(args.scorer) if args.scorer else random_scorer(0)).restrict(
+            recipe_nearest_k(recipe, args.nearest_k))
+
     ws = load_split(DataConfig(fold=args.fold), "train")
     total_frames = ws.positions.shape[0] * (ws.positions.shape[1] - 1)
+    attends = {r: scorer_of(r).nearest_k for r in ("paper", "improved")}
     print(f"fold {args.fold}: train split {len(ws)} windows, {ws.positions.shape[0]} trajectories, "
           f"{total_frames} pedestrian-frames per epoch; torch threads {torch.get_num_threads()}; scorer attends to "
-          f"{'every neighbour' if args.nearest_k is None else f'the {args.nearest_k} nearest'}")
+          + ", ".join(f"{'every neighbour' if k is None else f'the {k} nearest'} ({r})" for r, k in attends.items()))
     rate = matmul_rate()
     print(f"this CPU's dense matmul rate (one 100 x 320 x 512 matmul, best of 5): {rate / 1e9:.1f} GMAC/s")
     for recipe, fusion in ([] if args.skip_training else
                            [(r, f) for r in ("paper", "improved") for f in args.fusions.split(",")]):
-        ms, pre, macs = train_cost(ws, fusion, scorer, args.batch_windows, args.batches, seed=0, recipe=recipe)
+        ms, pre, macs = train_cost(ws, fusion, scorer_of(recipe), args.batch_windows, args.batches, seed=0,
+                                   recipe=recipe)
         epoch_s = ms * total_frames / 1000.0
         verdict = "OK" if ms <= TARGET_MS else "ABOVE TARGET"
         print(f"[{fusion:8s}] recipe {recipe}: training {ms:.4f} ms CPU / pedestrian-frame (fwd+bwd+step; "
@@ -243,6 +263,7 @@ def main(argv: list[str] | None = None) -> None:
               f"{macs / 1e6:.2f} M multiply-adds / pedestrian-frame = {1000 * macs / rate:.4f} ms at that rate")
     for recipe in ("paper", "improved"):
         for fusion in args.fusions.split(","):
+            scorer = scorer_of(recipe)
             s = rollout_time(scorer, fusion, 50, recipe=recipe)
             macs, floor = rollout_arithmetic(scorer, fusion, recipe, 50, rate)
             print(f"[{fusion:8s}] recipe {recipe}: 12-step rollout, 50-pedestrian scene: {1000 * s:.1f} ms CPU "

@@ -23,7 +23,8 @@ scorer:                # the attention input (fusion=embed|weighted)
   seed: 0              # kind=random: the seed of its weights (fixed, not the run's seed)
   temperature: 1.0     # kind=distance: metres
   nearest_k: null      # null: attend to every neighbour | k: to each target's k nearest (by the distance between
-  #                      the circles) only, as in stage 1's crowds of five; also bounds the scorer's cost
+  #                      the circles) only, as in stage 1's crowds of five; also bounds the scorer's cost.
+  #                      The recipe sets it: improved 5, paper null (conf/recipe/)
 train:                 # predictor.train.TrainConfig (seed comes from the top-level `seed`)
   lr: 0.003
   rmsprop_alpha: 0.99

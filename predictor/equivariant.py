@@ -34,7 +34,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from attention_rl.features import FeatureSpec, Features, frame_axes, last_headings
+from attention_rl.features import FeatureSpec, Features, frame_axes, last_headings, next_headings
 from predictor.model import Gaussian2D, PairIndex, SocialLSTM, gaussian_from_raw, grid_cells_from_offsets
 
 FRAME_SPEED_EPS = FeatureSpec.speed_eps  # the frame rule's "not moving" speed (m/s), as the pair features'
@@ -292,16 +292,17 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
         last_w = torch.cat((new, mirror(new))) if copies == 2 else new
         new_c = to_local(last_w - origin, Q)
         d_c = new_c - last
-        cur_heading = last_headings((d_c / dt)[None], every[:1], FRAME_SPEED_EPS, initial=cur_heading)[0].to(dtype)
-        cur_frames = _frames(model, d_c / dt, cur_heading)
+        v_c = d_c / dt
+        cur_heading = next_headings(v_c, cur_heading, FRAME_SPEED_EPS).to(dtype)
+        cur_frames = _frames(model, v_c, cur_heading)
         att = None
         if use_att:
             with torch.no_grad():
                 # the scorer's view of this frame from the model's own kinematics: position, velocity
                 # (x^t - x^(t-1)) / dt and the heading forward-filled by the scorer's speed threshold, padded
-                scorer_heading = cur_heading if scorer.spec.speed_eps == FRAME_SPEED_EPS else last_headings(
-                    (d_c / dt)[None], every[:1], scorer.spec.speed_eps, initial=scorer_heading)[0].to(dtype)
-                fr = SceneFrames(*(to_padded(v.detach().float(), pairs_k)[:, None] for v in (new_c, d_c / dt,
+                scorer_heading = cur_heading if scorer.spec.speed_eps == FRAME_SPEED_EPS else next_headings(
+                    v_c, scorer_heading, scorer.spec.speed_eps).to(dtype)
+                fr = SceneFrames(*(to_padded(v.detach().float(), pairs_k)[:, None] for v in (new_c, v_c,
                                                                                              scorer_heading)),
                                  present[:, None])
                 att = scorer_weights(scorer, fr, pairs_k)[0].to(dtype)

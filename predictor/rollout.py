@@ -14,9 +14,9 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from attention_rl.features import Features
+from attention_rl.features import Features, next_headings
 from predictor.model import Gaussian2D, PairIndex, SocialLSTM
-from predictor.scene import SceneFrames, scene_frames, scorer_features, scorer_weights
+from predictor.scene import SceneFrames, present_mask, scene_frames, scorer_features, scorer_weights, to_padded
 
 
 # ----------------------------------------------------------------------------------------------
@@ -81,7 +81,8 @@ def rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any 
             head_steps.append(fr.headings)
             if inspect:
                 feats.append(scorer_features(scorer, fr))
-            heading_state = fr.headings[:, -1]
+            heading_state = fr.headings[:, -1].reshape(-1).index_select(0, pairs.slot)  # rows
+            present = present_mask(pairs)[:, None]
         disp = torch.zeros_like(obs)
         disp[:, 1:] = obs[:, 1:] - obs[:, :-1]
         state = model.init_state(N, obs.device)
@@ -100,17 +101,17 @@ def rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any 
             inputs.append(new)
             att = None
             if use_att:
-                fr = scene_frames(torch.stack((prev, new), dim=1), pairs, dt, scorer.spec.speed_eps,
-                                  initial_headings=heading_state)
-                last = slice(1, 2)
-                att = scorer_weights(scorer, fr, pairs, last)[0]
+                # the scorer's view of the new frame: velocity (x^t - x^(t-1)) / dt, heading forward-filled
+                # (scene_frames' rules, one frame at a time), padded
+                vel = (new - prev) / dt
+                heading_state = next_headings(vel, heading_state, scorer.spec.speed_eps)
+                fr = SceneFrames(*(to_padded(v, pairs)[:, None] for v in (new, vel, heading_state)), present)
+                att = scorer_weights(scorer, fr, pairs)[0]
                 att_steps.append(att)
-                vel_steps.append(fr.velocities[:, last])
-                head_steps.append(fr.headings[:, last])
+                vel_steps.append(fr.velocities)
+                head_steps.append(fr.headings)
                 if inspect:
-                    feats.append(scorer_features(scorer, SceneFrames(*(x[:, last] for x in (
-                        fr.positions, fr.velocities, fr.headings, fr.present)))))
-                heading_state = fr.headings[:, -1]
+                    feats.append(scorer_features(scorer, fr))
             out, state = model.step(new - prev, new, state, pairs, att)
         return RolloutResult(
             predictions=torch.stack(preds, dim=1),

@@ -8,7 +8,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from attention_rl.features import frame_features
 from attention_rl.scorer import random_scorer
-from bench.stage2 import network_macs, recipe_model_config, scorer_macs, synthetic_scene
+from bench.stage2 import network_macs, recipe_model_config, recipe_nearest_k, scorer_macs, synthetic_scene
 from predictor.model import PairIndex, SocialLSTM
 
 
@@ -44,3 +44,11 @@ def test_scorer_count_is_the_counted_scorer_less_the_mean_of_the_pair_embeddings
         counted = _counted_macs(lambda: scorer.scorer.weights_and_logits(feats))
         ours = scorer_macs(scorer, 20, 20 if k is None else k, 3)  # all P columns, the masked diagonal too
         assert ours <= counted * 1.0001 and counted <= ours * 1.01, (k, ours, counted)
+
+
+def test_each_recipe_benches_with_the_scorer_its_config_gives() -> None:
+    """bench.stage2 reads each recipe's scorer.nearest_k (improved: the 5 nearest, paper: every neighbour)
+    unless --nearest-k sets one for both."""
+    assert recipe_nearest_k("improved", "recipe") == 5
+    assert recipe_nearest_k("paper", "recipe") is None
+    assert recipe_nearest_k("improved", "all") is None and recipe_nearest_k("paper", "3") == 3

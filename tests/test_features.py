@@ -15,6 +15,7 @@ from attention_rl.features import (
     finite_difference_velocities,
     frame_features,
     last_headings,
+    next_headings,
 )
 
 SPEC = FeatureSpec()
@@ -250,6 +251,21 @@ def test_last_headings_forward_filled():
     assert torch.allclose(h[:, 0], t([0, math.pi / 2, math.pi / 2, math.pi / 2, math.pi / 2]))
     h = last_headings(vel, torch.ones(5, 1, dtype=torch.bool), initial=t([1.0]))
     assert torch.allclose(h[:, 0], t([1.0, math.pi / 2, math.pi / 2, math.pi, math.pi]))
+
+
+def test_next_headings_is_one_more_frame_of_last_headings():
+    """Adding frames one at a time with next_headings gives last_headings over all of them (every pedestrian
+    present), bit for bit: the rollout's per-step heading is the scorer's forward-fill rule."""
+    g = torch.Generator().manual_seed(3)
+    vel = torch.randn(9, 6, 2, generator=g) * 0.3
+    vel[2:5, :3] = 0.0  # standing still for a while: the heading is carried
+    vel[6, 1] = 1e-4  # slower than speed_eps: carried too
+    start = torch.rand(6, generator=g) * 6.0 - 3.0
+    full = last_headings(vel, torch.ones(9, 6, dtype=torch.bool), 1e-3, initial=start)
+    h = start
+    for k in range(9):
+        h = next_headings(vel[k], h, 1e-3)
+        assert torch.equal(h, full[k]), k
 
 
 def test_features_helpers():

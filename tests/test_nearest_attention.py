@@ -202,3 +202,14 @@ def test_report_names_the_limited_attention() -> None:
     assert model_label("social_lstm", "embed", "improved", "random+nearest5") == \
         "Attention-Social-LSTM (embed) [improved, random scorer, nearest-5]"
     assert model_label("social_lstm", "embed", "improved", "default") == "Attention-Social-LSTM (embed) [improved]"
+
+
+def test_the_improved_recipe_attends_to_the_5_nearest_and_the_study_cells_keep_what_they_ran() -> None:
+    """recipe=improved (the default) limits the scorer to the 5 nearest; recipe=paper and the attention study's
+    cells that ran on every neighbour keep nearest_k=null, so re-running the study skips its finished runs."""
+    assert compose_stage("stage2", []).scorer.nearest_k == 5
+    assert compose_stage("stage2", ["recipe=paper"]).scorer.nearest_k is None
+    assert compose_stage("stage2", ["study=improved_embed_near5"]).scorer.nearest_k == 5
+    for cell in ("improved_embed", "improved_none", "improved_random", "improved_distance", "improved_weighted",
+                 "paper_embed", "paper_none", "paper_random"):
+        assert compose_stage("stage2", [f"study={cell}"]).scorer.nearest_k is None, cell
