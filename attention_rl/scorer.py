@@ -205,11 +205,12 @@ class FrozenScorer:
                 # back to (t, P, P): each row's k' indices are distinct, the masked slots hold 0
                 full = (*feats.neighbours.shape[:-1], P)
                 w = w.new_zeros(full).scatter_(-1, feats.neighbours, w)
-                logit = logit.new_zeros(full).scatter_(-1, feats.neighbours, logit)
+                if return_logits:
+                    logit = logit.new_zeros(full).scatter_(-1, feats.neighbours, logit)
             w_out.append(w)
             l_out.append(logit)
-        weights = torch.cat(w_out) if w_out else pos.new_zeros((0, P, P))
-        logits = torch.cat(l_out) if l_out else pos.new_zeros((0, P, P))
+        weights, logits = (parts[0] if len(parts) == 1 else torch.cat(parts) if parts else pos.new_zeros((0, P, P))
+                           for parts in (w_out, l_out))
         if single:
             weights, logits = weights[0], logits[0]
         return (weights, logits) if return_logits else weights
