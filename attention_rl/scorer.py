@@ -209,10 +209,17 @@ class FrozenScorer:
                     logit = logit.new_zeros(full).scatter_(-1, feats.neighbours, logit)
             w_out.append(w)
             l_out.append(logit)
-        weights, logits = (parts[0] if len(parts) == 1 else torch.cat(parts) if parts else pos.new_zeros((0, P, P))
-                           for parts in (w_out, l_out))
+
+        def joined(parts: list[Tensor]) -> Tensor:
+            if not parts:
+                return pos.new_zeros((0, P, P))
+            return parts[0] if len(parts) == 1 else torch.cat(parts)
+
+        weights = joined(w_out)
+        logits = joined(l_out) if return_logits else None
         if single:
-            weights, logits = weights[0], logits[0]
+            weights = weights[0]
+            logits = logits[0] if logits is not None else None
         return (weights, logits) if return_logits else weights
 
 

@@ -93,7 +93,7 @@ def sample_noise(cov: Tensor, generator: torch.Generator | None) -> Tensor:
 def _nearest_neighbour_vectors(points: Tensor, pairs: PairIndex) -> tuple[Tensor, Tensor]:
     """Vector (N, 2) from each row to its nearest other pedestrian of the window at ``points`` (N, 2), and
     whether there is one (N,) (a lone or exactly co-located pedestrian has none)."""
-    from predictor.scene import present_mask, to_padded
+    from predictor.scene import from_padded, present_mask, to_padded
 
     pad = to_padded(points, pairs)  # (W, P, 2)
     pres = present_mask(pairs)
@@ -104,7 +104,7 @@ def _nearest_neighbour_vectors(points: Tensor, pairs: PairIndex) -> tuple[Tensor
     dist = torch.where(usable, dist, torch.full_like(dist, math.inf))
     best = dist.argmin(dim=-1)  # (W, P)
     vec = torch.gather(diff, 2, best[..., None, None].expand(-1, -1, 1, 2))[:, :, 0]
-    return vec.reshape(-1, 2)[pairs.slot], usable.any(dim=-1).reshape(-1)[pairs.slot]
+    return from_padded(vec, pairs), from_padded(usable.any(dim=-1), pairs)
 
 
 def _pick_move(obs: Tensor, dt: float, speed_eps: float, last: bool) -> tuple[Tensor, Tensor]:
@@ -194,7 +194,8 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
     Differentiable (the caller picks grad mode and train/eval mode); frames ``positions[:, obs_len:]``
     are never read. Scorer inputs come from observed and fed-back positions only, without gradient.
     ``reflect_average`` overrides the model's setting (training may run one copy on reflected scenes)."""
-    from predictor.scene import SceneFrames, present_mask, scene_frames, scorer_features, scorer_weights, to_padded
+    from predictor.scene import (from_padded, present_mask, row_frame, scene_frames, scorer_features,
+                                 scorer_weights, to_padded)
 
     cfg = model.config
     if positions.ndim != 3 or positions.shape[1] < obs_len or positions.shape[0] != pairs.n_peds:
@@ -249,7 +250,7 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
             head_steps.append(fr.headings[:W])
             if inspect:
                 feats.append(scorer_features(scorer, fr))
-            scorer_heading = fr.headings[:, -1].reshape(-1)[pairs_k.slot]  # rows
+            scorer_heading = from_padded(fr.headings[:, -1], pairs_k)  # rows
         present = present_mask(pairs_k)
 
     state = tuple(h.to(dtype) for h in model.init_state(rows, dev))
@@ -299,12 +300,9 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
         if use_att:
             with torch.no_grad():
                 # the scorer's view of this frame from the model's own kinematics: position, velocity
-                # (x^t - x^(t-1)) / dt and the heading forward-filled by the scorer's speed threshold, padded
-                scorer_heading = cur_heading if scorer.spec.speed_eps == FRAME_SPEED_EPS else next_headings(
-                    v_c, scorer_heading, scorer.spec.speed_eps).to(dtype)
-                fr = SceneFrames(*(to_padded(v.detach().float(), pairs_k)[:, None] for v in (new_c, v_c,
-                                                                                             scorer_heading)),
-                                 present[:, None])
+                # (x^t - x^(t-1)) / dt and the heading forward-filled by the scorer's speed threshold
+                scorer_heading = next_headings(v_c, scorer_heading, scorer.spec.speed_eps)
+                fr = row_frame(pairs_k, present, new_c, v_c, scorer_heading)
                 att = scorer_weights(scorer, fr, pairs_k)[0].to(dtype)
                 att_steps.append(att)
                 vel_steps.append(fr.velocities[:W])

@@ -16,7 +16,8 @@ from torch import Tensor
 
 from attention_rl.features import Features, next_headings
 from predictor.model import Gaussian2D, PairIndex, SocialLSTM
-from predictor.scene import SceneFrames, present_mask, scene_frames, scorer_features, scorer_weights, to_padded
+from predictor.scene import (from_padded, present_mask, row_frame, scene_frames, scorer_features,
+                            scorer_weights)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -81,8 +82,8 @@ def rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any 
             head_steps.append(fr.headings)
             if inspect:
                 feats.append(scorer_features(scorer, fr))
-            heading_state = fr.headings[:, -1].reshape(-1).index_select(0, pairs.slot)  # rows
-            present = present_mask(pairs)[:, None]
+            heading_state = from_padded(fr.headings[:, -1], pairs)  # rows
+            present = present_mask(pairs)
         disp = torch.zeros_like(obs)
         disp[:, 1:] = obs[:, 1:] - obs[:, :-1]
         state = model.init_state(N, obs.device)
@@ -102,10 +103,9 @@ def rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any 
             att = None
             if use_att:
                 # the scorer's view of the new frame: velocity (x^t - x^(t-1)) / dt, heading forward-filled
-                # (scene_frames' rules, one frame at a time), padded
                 vel = (new - prev) / dt
                 heading_state = next_headings(vel, heading_state, scorer.spec.speed_eps)
-                fr = SceneFrames(*(to_padded(v, pairs)[:, None] for v in (new, vel, heading_state)), present)
+                fr = row_frame(pairs, present, new, vel, heading_state)
                 att = scorer_weights(scorer, fr, pairs)[0]
                 att_steps.append(att)
                 vel_steps.append(fr.velocities)

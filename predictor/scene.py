@@ -25,6 +25,11 @@ def to_padded(x: Tensor, pairs: PairIndex, fill: float = 0.0) -> Tensor:
     return out.view(pairs.n_windows, pairs.max_size, *x.shape[1:])
 
 
+def from_padded(x: Tensor, pairs: PairIndex) -> Tensor:
+    """(W, P_max, ...) -> rows (N, ...): the inverse of :func:`to_padded`."""
+    return x.reshape(pairs.n_windows * pairs.max_size, *x.shape[2:]).index_select(0, pairs.slot)
+
+
 def present_mask(pairs: PairIndex) -> Tensor:
     m = torch.zeros(pairs.n_windows * pairs.max_size, dtype=torch.bool, device=pairs.i.device)
     m[pairs.slot] = True
@@ -51,6 +56,15 @@ def scene_frames(positions: Tensor, pairs: PairIndex, dt: float, speed_eps: floa
     vel = finite_difference_velocities(pos, pres, dt)
     head = last_headings(vel, pres, speed_eps, initial=initial_headings)
     return SceneFrames(pos, vel, head, pres)
+
+
+def row_frame(pairs: PairIndex, present: Tensor, positions: Tensor, velocities: Tensor,
+              headings: Tensor) -> SceneFrames:
+    """One frame (T = 1) of the scorer's view from per-row values (N, 2), (N, 2), (N,), float32 and padded:
+    a rollout adds its predicted frames this way, with the velocities and headings it already has (the rules
+    of :func:`scene_frames`, one frame at a time). ``present`` = :func:`present_mask` (W, P_max)."""
+    return SceneFrames(*(to_padded(v.detach().float(), pairs)[:, None] for v in (positions, velocities, headings)),
+                       present[:, None])
 
 
 def scorer_weights(scorer: Any, frames: SceneFrames, pairs: PairIndex, frame_ids: slice | None = None) -> Tensor:
