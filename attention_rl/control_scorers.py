@@ -23,9 +23,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from attention_rl.features import FeatureSpec, nearest_order
+from attention_rl.features import FeatureSpec, attention_inputs, check_nearest_k, nearest_order
 from attention_rl.networks import masked_softmax
-from attention_rl.scorer import attention_inputs, check_nearest_k
 
 
 class DistanceScorer:

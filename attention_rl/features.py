@@ -492,3 +492,41 @@ def nearest_order(distance: Tensor, mask: Tensor, k: int) -> Tensor:
     far = torch.full((), float("inf"), dtype=distance.dtype, device=distance.device)
     keyed = torch.where(mask, distance, far)
     return torch.sort(keyed, dim=-1, stable=True).indices[..., : min(k, mask.shape[-1])]
+
+
+def check_nearest_k(nearest_k: Any) -> int | None:
+    """``scorer.nearest_k``: None (every neighbour) or an int >= 1."""
+    if nearest_k is None:
+        return None
+    if isinstance(nearest_k, bool) or not isinstance(nearest_k, int) or nearest_k < 1:
+        raise ValueError(f"scorer.nearest_k must be null (every neighbour) or an int >= 1, got {nearest_k!r}")
+    return int(nearest_k)
+
+
+def attention_inputs(device: torch.device, positions: Any, velocities: Any, present: Any, radii: Any = None,
+                     headings: Any = None) -> tuple[Tensor, Tensor | None, Tensor, Tensor | None, Tensor | None, bool]:
+    """A scorer's ``attention`` arguments as tensors on ``device``: positions (T, P, 2) float32 (one frame
+    (P, 2) becomes T = 1), velocities (T, P, 2), present (T, P), radii and headings (T, P) (a per-pedestrian
+    (P,) value holds for every frame; None stays None), and whether a single frame was given. A wrong shape
+    is refused naming the argument."""
+    pos = torch.as_tensor(np.asarray(positions) if not isinstance(positions, Tensor) else positions,
+                          device=device, dtype=torch.float32)
+    single = pos.ndim == 2
+    if single:
+        pos = pos[None]
+    if pos.ndim != 3 or pos.shape[-1] != 2:
+        raise ValueError(f"positions must be (T, P, 2), got {tuple(pos.shape)}")
+    T, P = pos.shape[:2]
+
+    def frames(x: Any, name: str, tail: tuple[int, ...]) -> Tensor | None:
+        if x is None:
+            return None
+        t = torch.as_tensor(np.asarray(x) if not isinstance(x, Tensor) else x, device=device)
+        if t.ndim == len(tail) + 1:  # one value per pedestrian (or the single frame): all frames
+            t = t[None].expand(T, *t.shape)
+        if tuple(t.shape) != (T, P, *tail):
+            raise ValueError(f"{name} must be {(T, P, *tail)} (T frames, P pedestrians), got {tuple(t.shape)}")
+        return t
+
+    return (pos, frames(velocities, "velocities", (2,)), frames(present, "present", ()),
+            frames(radii, "radii", ()), frames(headings, "headings", ()), single)

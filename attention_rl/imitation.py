@@ -20,13 +20,9 @@ from attention_rl.features import FeatureSpec
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
 from attention_rl.obs import ego_v_pref, observation_features
-from attention_rl.rl_common import (  # noqa: F401 (also re-exported: their old home)
-    OPTIMIZERS,
+from attention_rl.rl_common import (
     DEMO_STREAM,
-    DISTILL_STREAM,
-    EVAL_STREAM,
-    RL_STREAM,
-    discounted_return,
+    OPTIMIZERS,
     discounted_returns,
     env_time_step,
     episode_seed,

@@ -168,19 +168,16 @@ class AttentionScorer(nn.Module):
 
 
 class ValueNetwork(nn.Module):
-    """Scorer + value head mlp3 on [goal_feats, self_feats, sum_j w_ij h_ij] (CrowdNav SARL)."""
+    """Scorer + value head mlp3 on [goal_feats, self_feats, sum_j w_ij h_ij] (CrowdNav SARL).
 
-    def __init__(
-        self,
-        spec: FeatureSpec = FeatureSpec(),
-        mlp1_dims: Sequence[int] = DEFAULT_MLP1,
-        mlp2_dims: Sequence[int] = DEFAULT_MLP2,
-        attention_dims: Sequence[int] = DEFAULT_ATTENTION,
-        mlp3_dims: Sequence[int] = DEFAULT_MLP3,
-    ) -> None:
+    ``scorer_sizes`` (mlp1_dims, mlp2_dims, attention_dims) go to :class:`AttentionScorer`, whose
+    signature holds their defaults for every network built on it."""
+
+    def __init__(self, spec: FeatureSpec = FeatureSpec(), mlp3_dims: Sequence[int] = DEFAULT_MLP3,
+                 **scorer_sizes: Sequence[int]) -> None:
         super().__init__()
         self.spec = spec
-        self.scorer = AttentionScorer(spec, mlp1_dims, mlp2_dims, attention_dims)
+        self.scorer = AttentionScorer(spec, **scorer_sizes)
         self.mlp3_dims = tuple(int(d) for d in mlp3_dims)
         if self.mlp3_dims[-1] != 1:
             raise ValueError(f"mlp3_dims must end with 1 (one value), got {self.mlp3_dims}")
@@ -211,23 +208,19 @@ class ValueNetwork(nn.Module):
 class AttentionExtractor(BaseFeaturesExtractor):
     """SB3 features extractor over CrowdEnv's Dict observation: the ego's joint state
     [goal_feats, self_feats, sum_j w h] (features_dim = 4 + 2 + mlp2_dims[-1] = 56 by default),
-    so SB3's DQN puts its Q head where SARL has its value head."""
+    so SB3's DQN puts its Q head where SARL has its value head. ``scorer_sizes`` as for
+    :class:`ValueNetwork`."""
 
-    def __init__(
-        self,
-        observation_space: gym.spaces.Dict,
-        spec: FeatureSpec = FeatureSpec(),
-        mlp1_dims: Sequence[int] = DEFAULT_MLP1,
-        mlp2_dims: Sequence[int] = DEFAULT_MLP2,
-        attention_dims: Sequence[int] = DEFAULT_ATTENTION,
-    ) -> None:
+    def __init__(self, observation_space: gym.spaces.Dict, spec: FeatureSpec = FeatureSpec(),
+                 **scorer_sizes: Sequence[int]) -> None:
         missing = {"ego", "humans", "mask"} - set(getattr(observation_space, "spaces", {}))
         if missing:
             raise ValueError(f"AttentionExtractor needs Dict observation keys ego/humans/mask, "
                              f"missing {missing}")
-        super().__init__(observation_space, features_dim=GOAL_DIM + SELF_DIM + int(mlp2_dims[-1]))
+        scorer = AttentionScorer(spec, **scorer_sizes)  # built first: its output width sets features_dim
+        super().__init__(observation_space, features_dim=GOAL_DIM + SELF_DIM + scorer.output_dim)
         self.spec = spec
-        self.scorer = AttentionScorer(spec, mlp1_dims, mlp2_dims, attention_dims)
+        self.scorer = scorer
 
     def forward(self, observations: dict[str, Tensor]) -> Tensor:
         features = observation_features(observations, self.spec)

@@ -21,18 +21,8 @@ from attention_rl.features import (
     goal_features,
     maps_from_sums,
 )
+from attention_rl.obs_layout import EGO_DIM, EGO_GOAL, EGO_THETA, EGO_V_PREF, HUMAN_DIM, POS, RADIUS, VEL
 
-# Layout of CrowdEnv's observation vectors, named for every reader in attention_rl. crowdenv.env writes
-# them under the same names; this module may not import crowdenv (stage 2 imports it through the
-# networks), so tests/test_env.py checks that the two layouts agree.
-EGO_DIM = 9  # [px, py, vx, vy, radius, gx, gy, v_pref, theta]
-HUMAN_DIM = 5  # [px, py, vx, vy, radius]
-POS = slice(0, 2)  # ego and humans: position (m, world frame)
-VEL = slice(2, 4)  # ego and humans: velocity (m/s)
-RADIUS = 4  # ego and humans: radius (m)
-EGO_GOAL = slice(5, 7)  # ego only: goal position (m)
-EGO_V_PREF = 7  # ego only: preferred speed (m/s)
-EGO_THETA = 8  # ego only: heading (rad)
 PERSON = slice(0, HUMAN_DIM)  # the part of the ego vector laid out like a human's
 
 

@@ -24,7 +24,6 @@ from stable_baselines3.common.utils import LinearSchedule, set_random_seed
 from torch import nn
 
 from attention_rl.artifacts import (
-    ResumeError,
     numpy_global_state,
     python_state,
     set_numpy_global_state,
@@ -45,10 +44,6 @@ from attention_rl.rl_common import (
     step_discount,
 )
 from attention_rl.scorer import plain
-
-
-# Stage 1's RL checkpoints are written and checked by attention_rl.training; the old name of its error:
-RLCheckpointError = ResumeError
 
 
 class RLDivergedError(FloatingPointError):

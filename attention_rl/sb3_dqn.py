@@ -9,24 +9,20 @@ states its greedy policy visits: DQN then starts from the policy SARL starts fro
 random Q head that only 81-way epsilon-greedy exploration could fix.
 SB3's gamma is per step: the config's gamma (per meter at v_pref, CrowdNav's convention) is
 converted to ``gamma ** (dt * v_pref)``.
+
+This module is the DQN itself (config, model, look-ahead distillation, greedy policy, scorer); stage 1's
+DQN phase, with its checkpoints and resume, is :func:`attention_rl.training.dqn_phase`.
 """
 
 from __future__ import annotations
 
-import json
-import logging
-import time
 from dataclasses import dataclass
-from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 import torch
 from stable_baselines3 import DQN
-from stable_baselines3.common.callbacks import CheckpointCallback
-from stable_baselines3.common.logger import Logger
 
-from attention_rl.artifacts import atomic_write, atomic_write_text
 from attention_rl.checks import require_int, require_positive
 from attention_rl.features import FeatureSpec
 from attention_rl.networks import (
@@ -37,12 +33,8 @@ from attention_rl.networks import (
     AttentionScorer,
     ValueNetwork,
 )
+from attention_rl.rl import lookahead_q
 from attention_rl.rl_common import DISTILL_STREAM, env_time_step, episode_seed, step_discount
-
-if TYPE_CHECKING:
-    from attention_rl.training import RunClock, Stage1Settings
-
-log = logging.getLogger("stage1")
 
 
 @dataclass
@@ -125,8 +117,6 @@ def collect_lookahead_targets(env: Any, net: ValueNetwork, gamma: float, episode
                               ) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, float]]:
     """The states of ``episodes`` greedy look-ahead episodes of ``net`` and, for each, the (81,) values
     r + gamma V(s') of every action (the exact quantity SARL's greedy policy maximises)."""
-    from attention_rl.rl import lookahead_q
-
     observations: dict[str, list[np.ndarray]] = {}
     targets: list[np.ndarray] = []
     events: dict[str, int] = {}
@@ -205,81 +195,3 @@ def dqn_policy(model: DQN):
         return int(np.asarray(action).reshape(-1)[0])
 
     return act
-
-
-# ------------------------------------------------------------------------------------------------
-# stage 1's DQN phase (attention_rl.training.train_stage1 calls it after imitation)
-# ------------------------------------------------------------------------------------------------
-def warm_start_q(settings: Stage1Settings, env: Any, net: ValueNetwork, model: DQN, run_dir: Path) -> None:
-    """Regress DQN's Q network on the imitation network's look-ahead values; the record goes to
-    ``dqn_warm_start.json``."""
-    dqn = settings.dqn
-    log.info("DQN warm start: look-ahead targets of %d greedy episodes, %d epochs", dqn.warm_start_q_episodes,
-             dqn.warm_start_q_epochs)
-    started = time.perf_counter()
-    observations, targets, stats = collect_lookahead_targets(env, net, dqn.gamma, dqn.warm_start_q_episodes,
-                                                             settings.seed)
-    losses = distill_lookahead_q(model, observations, targets, dqn.warm_start_q_epochs, dqn.warm_start_q_lr,
-                                 dqn.batch_size, settings.seed, dqn.warm_start_q_centered_weight)
-    record = {"greedy_episodes": stats, "epoch_losses": losses, "seconds": time.perf_counter() - started,
-              # on the states it was fit to
-              "action_agreement": action_agreement(model, observations, targets)}
-    (run_dir / "dqn_warm_start.json").write_text(json.dumps(record, indent=2))
-    log.info("DQN warm start done: %d states, loss %.5f -> %.5f, action agreement %.3f, greedy success %.3f",
-             int(stats["states"]), losses[0], losses[-1], record["action_agreement"], stats.get("success_rate", 0.0))
-
-
-class DQNCheckpoint:
-    """The files a DQN run continues from: SB3's zip, its replay buffer and our wall clock (SB3's zip
-    has no room for it), each replaced whole or not at all."""
-
-    def __init__(self, ckpt_dir: Path) -> None:
-        self.zip = ckpt_dir / "dqn_last.zip"
-        self.buffer = ckpt_dir / "dqn_replay_buffer.pkl"
-        self.clock = ckpt_dir / "dqn_elapsed.json"
-
-    def save_model(self, model: DQN) -> None:
-        atomic_write(self.zip, model.save, suffix=".tmp.zip", mode=0o644)
-
-    def save_all(self, model: DQN, elapsed: float) -> None:
-        self.save_model(model)
-        atomic_write(self.buffer, model.save_replay_buffer, suffix=".tmp.pkl", mode=0o644)
-        atomic_write_text(self.clock, json.dumps({"elapsed_seconds": elapsed}))
-
-
-class AtomicCheckpointCallback(CheckpointCallback):
-    """SB3's checkpoint callback, but each save goes to a temporary file first, then renamed."""
-
-    def __init__(self, save_freq: int, files: DQNCheckpoint, clock: RunClock) -> None:
-        super().__init__(save_freq, str(files.zip.parent))
-        self.files, self.run_clock = files, clock
-
-    def _on_step(self) -> bool:
-        if self.n_calls % self.save_freq == 0:
-            self.files.save_all(self.model, self.run_clock.elapsed())
-        return True
-
-
-def dqn_phase(settings: Stage1Settings, env: Any, net: ValueNetwork, run_dir: Path, ckpt_dir: Path,
-              logger: Logger, clock: RunClock) -> DQN:
-    """Make (warm-started) or resume the DQN and train it to ``settings.dqn.total_timesteps``."""
-    files = DQNCheckpoint(ckpt_dir)
-    if settings.resume and files.zip.exists():
-        if files.clock.exists():
-            clock.continue_from(json.loads(files.clock.read_text()))
-        model = DQN.load(files.zip, env=env, device="cpu")
-        if files.buffer.exists():
-            model.load_replay_buffer(files.buffer)
-        log.info("resume: DQN continues at step %d of %d", model.num_timesteps, settings.dqn.total_timesteps)
-    else:
-        model = make_dqn(env, settings.dqn, warm_start=net, spec=settings.spec)
-        if settings.dqn.warm_start_q_episodes > 0:
-            warm_start_q(settings, env, net, model, run_dir)
-    model.set_logger(logger)
-    remaining = settings.dqn.total_timesteps - model.num_timesteps
-    if remaining > 0:
-        model.learn(total_timesteps=remaining,
-                    callback=AtomicCheckpointCallback(settings.dqn_checkpoint_every_steps, files, clock),
-                    reset_num_timesteps=False, progress_bar=False)
-    files.save_model(model)
-    return model

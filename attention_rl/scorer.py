@@ -22,11 +22,13 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from attention_rl.artifacts import atomic_torch_save, check_header, checked_torch_load  # noqa: F401 (re-exported)
-from attention_rl.features import FeatureSpec, frame_features
+from attention_rl.artifacts import atomic_torch_save, check_header, checked_torch_load
+from attention_rl.control_scorers import DistanceScorer
+from attention_rl.features import FeatureSpec, attention_inputs, check_nearest_k, frame_features
 from attention_rl.networks import AttentionScorer, ValueNetwork
 
 FORMAT_VERSION = 1
+SHIPPED_SCORER = Path(__file__).resolve().parent / "assets" / "scorer.pt"  # stage 1 at paper scale, the default
 # (frame, target, neighbour) rows per forward pass. Small enough that a chunk's intermediates stay in the CPU's
 # cache: elementwise ops on tensors of a few MB run at memory speed, several times slower per element
 # (measured, one thread: 16 frames of 50 pedestrians, every neighbour, 95 -> 50 ms; bench/stage2.py).
@@ -106,35 +108,6 @@ def _check_spec(file_spec: dict, expected: FeatureSpec) -> None:
     extra = sorted(set(file_spec) - set(want))
     if extra:
         raise ScorerFormatError(f"feature_spec has unknown fields {extra}")
-
-
-def attention_inputs(device: torch.device, positions: Any, velocities: Any, present: Any, radii: Any = None,
-                     headings: Any = None) -> tuple[Tensor, Tensor | None, Tensor, Tensor | None, Tensor | None, bool]:
-    """A scorer's ``attention`` arguments as tensors on ``device``: positions (T, P, 2) float32 (one frame
-    (P, 2) becomes T = 1), velocities (T, P, 2), present (T, P), radii and headings (T, P) (a per-pedestrian
-    (P,) value holds for every frame; None stays None), and whether a single frame was given. A wrong shape
-    is refused naming the argument."""
-    pos = torch.as_tensor(np.asarray(positions) if not isinstance(positions, Tensor) else positions,
-                          device=device, dtype=torch.float32)
-    single = pos.ndim == 2
-    if single:
-        pos = pos[None]
-    if pos.ndim != 3 or pos.shape[-1] != 2:
-        raise ValueError(f"positions must be (T, P, 2), got {tuple(pos.shape)}")
-    T, P = pos.shape[:2]
-
-    def frames(x: Any, name: str, tail: tuple[int, ...]) -> Tensor | None:
-        if x is None:
-            return None
-        t = torch.as_tensor(np.asarray(x) if not isinstance(x, Tensor) else x, device=device)
-        if t.ndim == len(tail) + 1:  # one value per pedestrian (or the single frame): all frames
-            t = t[None].expand(T, *t.shape)
-        if tuple(t.shape) != (T, P, *tail):
-            raise ValueError(f"{name} must be {(T, P, *tail)} (T frames, P pedestrians), got {tuple(t.shape)}")
-        return t
-
-    return (pos, frames(velocities, "velocities", (2,)), frames(present, "present", ()),
-            frames(radii, "radii", ()), frames(headings, "headings", ()), single)
 
 
 class FrozenScorer:
@@ -261,18 +234,10 @@ def random_scorer(seed: int = 0, spec: FeatureSpec = FeatureSpec(), **sizes: Any
 SCORER_KINDS = ("trained", "random", "distance")
 
 
-def check_nearest_k(nearest_k: Any) -> int | None:
-    """``scorer.nearest_k``: None (every neighbour) or an int >= 1."""
-    if nearest_k is None:
-        return None
-    if isinstance(nearest_k, bool) or not isinstance(nearest_k, int) or nearest_k < 1:
-        raise ValueError(f"scorer.nearest_k must be null (every neighbour) or an int >= 1, got {nearest_k!r}")
-    return int(nearest_k)
-
-
 def limited_label(label: str, nearest_k: int | None) -> str:
     """A scorer's label in the results (``default``, ``random``, a path...) with ``+nearest<k>`` when it
-    attends to the k nearest neighbours only: the one format (``pipelines.report_study`` reads it back)."""
+    attends to the k nearest neighbours only: the one format (the attention study's tables,
+    ``predictor.evaluation.study``, read it back)."""
     return label if nearest_k is None else f"{label}+nearest{nearest_k}"
 
 
@@ -293,7 +258,5 @@ def build_scorer(kind: str = "trained", path: str | os.PathLike | None = None, s
             raise ValueError(f"scorer.seed must be a non-negative int, got {seed!r}")
         return random_scorer(seed, spec).restrict(nearest_k)
     if kind == "distance":
-        from attention_rl.control_scorers import DistanceScorer
-
         return DistanceScorer(temperature, spec).restrict(nearest_k)
     raise ValueError(f"scorer.kind must be one of {list(SCORER_KINDS)}, got {kind!r}")

@@ -7,16 +7,18 @@
   validated network kept (``best_net.pt``, model selection never sees the test seeds), a checkpoint
   every few episodes (``rl.pt``, ``metrics.csv``, ``validation.csv``), and a stop before a diverged
   network (:class:`~attention_rl.rl.RLDivergedError`) reaches a checkpoint;
-* or SB3 DQN (:func:`attention_rl.sb3_dqn.dqn_phase`).
+* or SB3 DQN (:func:`dqn_phase`): the Q network of :mod:`attention_rl.sb3_dqn`, warm-started from the
+  imitation network, then SB3's own loop, checkpointed every few thousand steps (``dqn_last.zip``).
 
 With ``resume`` each phase continues from its checkpoint after checking, field by field, that the
-file belongs to this run (format, feature contract, network sizes, seed). Test evaluation, the
-exported scorer and the plots are the caller's outputs.
+file belongs to this run (format, feature contract, network sizes, seed). Test evaluation and the
+exported scorer (:mod:`attention_rl.outputs`) and the plots (:mod:`attention_rl.plots`) come after.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import time
 from pathlib import Path
@@ -25,6 +27,8 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 import torch
+from stable_baselines3 import DQN
+from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.logger import Logger
 from tqdm.auto import tqdm
 
@@ -32,6 +36,7 @@ from attention_rl.artifacts import (
     ResumeError,
     atomic_torch_save,
     atomic_write,
+    atomic_write_text,
     check_header,
     check_same_fields,
     checked_torch_load,
@@ -43,6 +48,14 @@ from attention_rl.imitation import ImitationConfig, run_imitation
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
 from attention_rl.rl import RLConfig, RLDivergedError, RLTrainer, epsilon_at, make_logger
+from attention_rl.sb3_dqn import (
+    action_agreement,
+    collect_lookahead_targets,
+    distill_lookahead_q,
+    dqn_policy,
+    dqn_scorer,
+    make_dqn,
+)
 from crowdenv.env import CrowdEnv, EnvConfig
 
 log = logging.getLogger("stage1")
@@ -307,6 +320,85 @@ def write_history(rows: list[dict[str, Any]], path: Path) -> None:
 
 
 # ------------------------------------------------------------------------------------------------
+# SB3 DQN (attention_rl.sb3_dqn): the Q network warm-started after imitation, then SB3's own loop,
+# checkpointed every few thousand steps
+# ------------------------------------------------------------------------------------------------
+def warm_start_q(settings: Stage1Settings, env: Any, net: ValueNetwork, model: DQN, run_dir: Path) -> None:
+    """Regress DQN's Q network on the imitation network's look-ahead values; the record goes to
+    ``dqn_warm_start.json``."""
+    dqn = settings.dqn
+    log.info("DQN warm start: look-ahead targets of %d greedy episodes, %d epochs", dqn.warm_start_q_episodes,
+             dqn.warm_start_q_epochs)
+    started = time.perf_counter()
+    observations, targets, stats = collect_lookahead_targets(env, net, dqn.gamma, dqn.warm_start_q_episodes,
+                                                             settings.seed)
+    losses = distill_lookahead_q(model, observations, targets, dqn.warm_start_q_epochs, dqn.warm_start_q_lr,
+                                 dqn.batch_size, settings.seed, dqn.warm_start_q_centered_weight)
+    record = {"greedy_episodes": stats, "epoch_losses": losses, "seconds": time.perf_counter() - started,
+              # on the states it was fit to
+              "action_agreement": action_agreement(model, observations, targets)}
+    (run_dir / "dqn_warm_start.json").write_text(json.dumps(record, indent=2))
+    log.info("DQN warm start done: %d states, loss %.5f -> %.5f, action agreement %.3f, greedy success %.3f",
+             int(stats["states"]), losses[0], losses[-1], record["action_agreement"], stats.get("success_rate", 0.0))
+
+
+class DQNCheckpoint:
+    """The files a DQN run continues from: SB3's zip, its replay buffer and our wall clock (SB3's zip
+    has no room for it), each replaced whole or not at all."""
+
+    def __init__(self, ckpt_dir: Path) -> None:
+        self.zip = ckpt_dir / "dqn_last.zip"
+        self.buffer = ckpt_dir / "dqn_replay_buffer.pkl"
+        self.clock = ckpt_dir / "dqn_elapsed.json"
+
+    def save_model(self, model: DQN) -> None:
+        atomic_write(self.zip, model.save, suffix=".tmp.zip", mode=0o644)
+
+    def save_all(self, model: DQN, elapsed: float) -> None:
+        self.save_model(model)
+        atomic_write(self.buffer, model.save_replay_buffer, suffix=".tmp.pkl", mode=0o644)
+        atomic_write_text(self.clock, json.dumps({"elapsed_seconds": elapsed}))
+
+
+class AtomicCheckpointCallback(CheckpointCallback):
+    """SB3's checkpoint callback, but each save goes to a temporary file first, then renamed."""
+
+    def __init__(self, save_freq: int, files: DQNCheckpoint, clock: RunClock) -> None:
+        super().__init__(save_freq, str(files.zip.parent))
+        self.files, self.run_clock = files, clock
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            self.files.save_all(self.model, self.run_clock.elapsed())
+        return True
+
+
+def dqn_phase(settings: Stage1Settings, env: Any, net: ValueNetwork, run_dir: Path, ckpt_dir: Path,
+              logger: Logger, clock: RunClock) -> DQN:
+    """Make (warm-started) or resume the DQN and train it to ``settings.dqn.total_timesteps``."""
+    files = DQNCheckpoint(ckpt_dir)
+    if settings.resume and files.zip.exists():
+        if files.clock.exists():
+            clock.continue_from(json.loads(files.clock.read_text()))
+        model = DQN.load(files.zip, env=env, device="cpu")
+        if files.buffer.exists():
+            model.load_replay_buffer(files.buffer)
+        log.info("resume: DQN continues at step %d of %d", model.num_timesteps, settings.dqn.total_timesteps)
+    else:
+        model = make_dqn(env, settings.dqn, warm_start=net, spec=settings.spec)
+        if settings.dqn.warm_start_q_episodes > 0:
+            warm_start_q(settings, env, net, model, run_dir)
+    model.set_logger(logger)
+    remaining = settings.dqn.total_timesteps - model.num_timesteps
+    if remaining > 0:
+        model.learn(total_timesteps=remaining,
+                    callback=AtomicCheckpointCallback(settings.dqn_checkpoint_every_steps, files, clock),
+                    reset_num_timesteps=False, progress_bar=False)
+    files.save_model(model)
+    return model
+
+
+# ------------------------------------------------------------------------------------------------
 # the whole of training
 # ------------------------------------------------------------------------------------------------
 @dataclasses.dataclass
@@ -342,8 +434,6 @@ def train_stage1(settings: Stage1Settings, run_dir: Path) -> Stage1Result:
     memory, imitation_summary = imitation_phase(settings, env, net, ckpt_dir, logger, clock)
 
     if settings.algo != "sarl":
-        from attention_rl.sb3_dqn import dqn_phase, dqn_policy, dqn_scorer
-
         model = dqn_phase(settings, env, net, run_dir, ckpt_dir, logger, clock)
         return Stage1Result(dqn_policy(model), dqn_scorer(model), net, eval_env, clock, imitation_summary)
 

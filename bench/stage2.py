@@ -14,7 +14,7 @@ Each recipe's scorer attends to the neighbours its config says (``conf/recipe/*.
   pedestrian at one of the T-1 = 19 LSTM steps of a window), for each recipe as it trains: ``paper`` =
   teacher-forced NLL on random windows, the scorer's weights precomputed (cached once per scorer and data
   set; their cost is printed separately, it is not per epoch); ``improved`` = the free-running rollout loss
-  on batches of similar-sized windows (``predictor.train.size_bucketed_batches``, a random sample of one
+  on batches of similar-sized windows (``predictor.model.batching.size_bucketed_batches``, a random sample of one
   epoch's), the scorer called at every predicted step.
   Beside it, the dense arithmetic of that step (network forward + backward, scorer forward) and its time at
   this CPU's measured matmul rate.
@@ -40,11 +40,12 @@ import numpy as np
 import torch
 
 from attention_rl.scorer import load_scorer, random_scorer
-from predictor.model import FUSIONS, ModelConfig, PairIndex, SocialLSTM, sequence_nll
-from predictor.attention_cache import window_attention
-from predictor.batching import make_batch
-from predictor.rollout import rollout
-from predictor.train import TrainConfig
+from predictor.model.batching import make_batch
+from predictor.model.network import FUSIONS, ModelConfig, PairIndex, SocialLSTM
+from predictor.model.paper import sequence_nll
+from predictor.model.rollout import rollout
+from predictor.training.attention_cache import window_attention
+from predictor.training.config import TrainConfig
 
 REFERENCE_MS = 0.52
 TARGET_MS = 0.05
@@ -58,12 +59,12 @@ def train_cost(ws, fusion: str, scorer, batch_windows: int, n_batches: int, seed
     ``paper`` = teacher-forced NLL (weights precomputed), ``improved`` = the free-running rollout loss
     (scorer at every predicted step, one copy, AdamW). The multiply-adds count the network forward and twice
     it for the backward pass, and the scorer's forward on the padded batch (no gradient)."""
-    from predictor.equivariant import rollout_loss
+    from predictor.model.improved import rollout_loss
 
     rng = np.random.default_rng(seed)
     stepwise = recipe == "improved"
-    if stepwise:  # as it trains: batches of similar-sized windows (predictor.train.size_bucketed_batches)
-        from predictor.train import size_bucketed_batches
+    if stepwise:  # as it trains: batches of similar-sized windows (predictor.model.batching.size_bucketed_batches)
+        from predictor.model.batching import size_bucketed_batches
 
         epoch = size_bucketed_batches(ws, rng.permutation(len(ws)), batch_windows, np.random.default_rng([seed, 2]))
         ids = [epoch[p] for p in rng.choice(len(epoch), size=min(n_batches + 1, len(epoch)), replace=False)]
@@ -235,7 +236,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--skip-training", action="store_true", help="only the rollout (and --evaluate) figures")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
-    from predictor.data import DataConfig, load_split
+    from predictor.data.eth_ucy import DataConfig, load_split
 
     def scorer_of(recipe: str):  # a fresh scorer per recipe: restrict() sets the scorer it is called on
         return (load_scorer(args.scorer) if args.scorer else random_scorer(0)).restrict(
@@ -275,10 +276,10 @@ def main(argv: list[str] | None = None) -> None:
 
 def evaluation_time(checkpoint: str, fold: str) -> None:
     """Wall time of the evaluation record (what pipelines.evaluate computes) on a fold's test split."""
-    from predictor.api import scorer_for
-    from predictor.data import DataConfig, load_split
-    from predictor.evaluation import evaluation_record
-    from predictor.train import load_checkpoint
+    from predictor.data.eth_ucy import DataConfig, load_split
+    from predictor.evaluation.record import evaluation_record
+    from predictor.training.checkpoint import load_checkpoint
+    from predictor.use.api import scorer_for
 
     model, ckpt = load_checkpoint(checkpoint)
     scorer = scorer_for(ckpt, model)

@@ -1,7 +1,7 @@
 # Stage 2: Social-LSTM on ETH/UCY whose LSTM input also carries the frozen scorer's attention.
 # python -m pipelines.stage2_predict [data.fold=hotel] [predictor.fusion=none] [recipe=improved] [preset=quick] [seed=1]
 defaults:
-  - schema/train   # predictor.train.TrainConfig checks `train` (types, keys)
+  - schema/train   # predictor.training.config.TrainConfig checks `train` (types, keys)
   - _self_
   - data: eth_ucy
   - predictor: social_lstm
@@ -25,7 +25,7 @@ scorer:                # the attention input (fusion=embed|weighted)
   nearest_k: null      # null: attend to every neighbour | k: to each target's k nearest (by the distance between
   #                      the circles) only, as in stage 1's crowds of five; also bounds the scorer's cost.
   #                      The recipe sets it: improved 5, paper null (conf/recipe/)
-train:                 # predictor.train.TrainConfig (seed comes from the top-level `seed`)
+train:                 # predictor.training.config.TrainConfig (seed comes from the top-level `seed`)
   lr: 0.003
   rmsprop_alpha: 0.99
   epochs: 30

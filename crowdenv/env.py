@@ -29,6 +29,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from attention_rl.obs_layout import EGO_DIM, EGO_GOAL, EGO_THETA, EGO_V_PREF, HUMAN_DIM, POS, RADIUS, VEL
 from crowdenv.orca import OrcaParams, orca_velocities, prepare_obstacles
 from crowdenv.scenarios import (
     SCENARIOS,
@@ -43,16 +44,8 @@ from crowdenv.world import World, normalize_walls
 
 KINEMATICS = ("holonomic", "unicycle")
 LOOKAHEAD_HUMANS = ("orca", "constant_velocity")
-# The observation's vectors, field by field. attention_rl.obs reads them under the same names (it may
-# not import crowdenv: stage 2 reaches it); tests/test_env.py checks that the two layouts agree.
-EGO_DIM = 9  # [px, py, vx, vy, radius, gx, gy, v_pref, theta]
-HUMAN_DIM = 5  # [px, py, vx, vy, radius]
-POS = slice(0, 2)  # ego and humans: position (m, world frame)
-VEL = slice(2, 4)  # ego and humans: velocity (m/s)
-RADIUS = 4  # ego and humans: radius (m)
-EGO_GOAL = slice(5, 7)  # ego only: goal position (m)
-EGO_V_PREF = 7  # ego only: preferred speed (m/s)
-EGO_THETA = 8  # ego only: heading (rad)
+# The observation vectors are laid out by attention_rl.obs_layout (EGO_DIM, POS, ...), the one copy the
+# readers in attention_rl use as well (a leaf module: it pulls in neither torch nor the rest of attention_rl).
 _TWO_PI = 2.0 * math.pi
 
 

@@ -78,33 +78,51 @@ def _fail(index: int, n: int, scenario: str, spec: SpawnSpec) -> ValueError:
     )
 
 
+def _free(points: np.ndarray, radius: float, placed: Placed, spec: SpawnSpec, wall_ok: WallCheck | None
+          ) -> np.ndarray:
+    """(M,) whether each candidate keeps discomfort_dist clear of the placed agents and of the walls."""
+    ok = _clear(points, radius, placed, spec.discomfort_dist)
+    if wall_ok is not None:
+        ok &= wall_ok(points, np.full(len(points), radius + spec.discomfort_dist))
+    return ok
+
+
+def _first_free(draw: Callable[[int], np.ndarray], free: Callable[[np.ndarray], np.ndarray], index: int,
+                n: int, scenario: str, spec: SpawnSpec) -> np.ndarray:
+    """The first candidate that ``free`` accepts, drawn ``_BATCH`` at a time by ``draw(m)``; after
+    ``spec.max_attempts`` draws in all, the ValueError of :func:`_fail` for human ``index`` of ``n``."""
+    tries = 0
+    while tries < spec.max_attempts:
+        m = min(_BATCH, spec.max_attempts - tries)
+        tries += m
+        candidates = draw(m)
+        hit = np.flatnonzero(free(candidates))
+        if hit.size:
+            return candidates[hit[0]]
+    raise _fail(index, n, scenario, spec)
+
+
+def _circle_pairs(rng: np.random.Generator, m: int, radius: float, v_pref: float) -> np.ndarray:
+    """(m, 2, 2) starts on the circle with noise of +-v_pref/2 per axis, each with the opposite point as goal."""
+    angle = rng.random(m) * 2.0 * np.pi
+    noise = (rng.random((m, 2)) - 0.5) * v_pref
+    p = radius * np.stack([np.cos(angle), np.sin(angle)], axis=1) + noise
+    return np.stack([p, -p], axis=1)
+
+
 def circle_crossing(rng: np.random.Generator, radii: np.ndarray, v_prefs: np.ndarray, placed: Placed,
                     spec: SpawnSpec, wall_ok: WallCheck | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Humans on a circle of radius R with noise of +-v_pref/2 per axis; goal at the opposite point."""
     n = len(radii)
     positions, goals = np.zeros((n, 2)), np.zeros((n, 2))
     for i in range(n):  # sequential by nature: each human must avoid those placed before it
-        tries = 0
-        while True:
-            if tries >= spec.max_attempts:
-                raise _fail(i, n, "circle_crossing", spec)
-            m = min(_BATCH, spec.max_attempts - tries)
-            tries += m
-            angle = rng.random(m) * 2.0 * np.pi
-            noise = (rng.random((m, 2)) - 0.5) * v_prefs[i]
-            p = spec.circle_radius * np.stack([np.cos(angle), np.sin(angle)], axis=1) + noise
-            g = -p
-            ok = _clear(p, radii[i], placed, spec.discomfort_dist) & _clear(g, radii[i], placed,
-                                                                           spec.discomfort_dist)
-            if wall_ok is not None:
-                c = np.full(m, radii[i] + spec.discomfort_dist)
-                ok &= wall_ok(p, c) & wall_ok(g, c)
-            hit = np.flatnonzero(ok)
-            if hit.size:
-                k = hit[0]
-                positions[i], goals[i] = p[k], g[k]
-                placed.add(p[k], g[k], radii[i])
-                break
+        start_goal = _first_free(
+            lambda m: _circle_pairs(rng, m, spec.circle_radius, v_prefs[i]),
+            lambda c: (_free(c[:, 0], radii[i], placed, spec, wall_ok)
+                       & _free(c[:, 1], radii[i], placed, spec, wall_ok)),
+            i, n, "circle_crossing", spec)
+        positions[i], goals[i] = start_goal
+        placed.add(start_goal[0], start_goal[1], radii[i])
     return positions, goals
 
 
@@ -122,22 +140,11 @@ def square_crossing(rng: np.random.Generator, radii: np.ndarray, v_prefs: np.nda
     positions, goals = np.zeros((n, 2)), np.zeros((n, 2))
     for i in range(n):
         sign = -1.0 if rng.random() > 0.5 else 1.0
-        found: list[np.ndarray] = []
-        for s in (sign, -sign):  # the start on side `sign`, then the goal on the other side
-            tries = 0
-            while True:
-                if tries >= spec.max_attempts:
-                    raise _fail(i, n, "square_crossing", spec)
-                m = min(_BATCH, spec.max_attempts - tries)
-                tries += m
-                q = _square_points(rng, m, spec.square_width, np.full(m, s))
-                ok = _clear(q, radii[i], placed, spec.discomfort_dist)
-                if wall_ok is not None:
-                    ok &= wall_ok(q, np.full(m, radii[i] + spec.discomfort_dist))
-                hit = np.flatnonzero(ok)
-                if hit.size:
-                    found.append(q[hit[0]])
-                    break
+        found = [  # the start on side `sign`, then the goal on the other side
+            _first_free(lambda m, s=s: _square_points(rng, m, spec.square_width, np.full(m, s)),
+                        lambda q: _free(q, radii[i], placed, spec, wall_ok), i, n, "square_crossing", spec)
+            for s in (sign, -sign)
+        ]
         positions[i], goals[i] = found
         placed.add(found[0], found[1], radii[i])
     return positions, goals

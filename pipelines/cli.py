@@ -31,11 +31,14 @@ from omegaconf.errors import (
 )
 
 from attention_rl.artifacts import ResumeError
+from attention_rl.report import Stage1ReportError
 from attention_rl.scorer import ScorerFormatError
 from pipelines.config import UserError, schema_error
-from predictor.api import ScorerMismatchError
-from predictor.data import DataFileError
-from predictor.train import CheckpointError
+from predictor.data.eth_ucy import DataFileError
+from predictor.evaluation.report import ReportError
+from predictor.training.checkpoint import CheckpointError
+from predictor.training.run_record import RunConflictError
+from predictor.use.api import ScorerMismatchError
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -44,7 +47,8 @@ EXIT_USER_ERROR = 2
 
 
 USER_ERRORS: tuple[type[BaseException], ...] = (
-    UserError, DataFileError,  # UserError: ConfigError, ReportError, ...
+    UserError, DataFileError, ReportError, Stage1ReportError,  # UserError: ConfigError, ...
+    RunConflictError,  # resume=true on a folder that holds another config's finished run
     CheckpointError, ScorerFormatError,
     ScorerMismatchError, ResumeError,  # ResumeError: a stage 1 checkpoint (attention_rl.training)
     FileNotFoundError, NotADirectoryError, IsADirectoryError, PermissionError,  # they name the path

@@ -12,14 +12,19 @@ from pathlib import Path
 from types import SimpleNamespace
 from typing import Any, TypeVar
 
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException, ValidationError
 
 from attention_rl import artifacts, checks
+
 # one implementation each, re-exported for pipelines: ResumeError is raised by attention_rl.training
 # (stage 1 resume checks) and answered by pipelines.cli like every user error
 from attention_rl.artifacts import ResumeError  # noqa: F401
 from attention_rl.scorer import code_revision  # noqa: F401
+from pipelines.schema import register
 
 T = TypeVar("T")
 
@@ -142,3 +147,19 @@ def repo_root() -> Path:
 
 def env_flag(name: str) -> bool:
     return os.environ.get(name, "").lower() in ("1", "true", "yes")
+
+
+def compose_stage(stage: str, overrides: list[str]) -> Any:
+    """The job config ``python -m pipelines.<stage> <overrides>`` would see (``${hydra:...}`` resolvable)."""
+    register(stage)
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(repo_root() / "conf"), version_base="1.3"):
+        try:
+            cfg = compose(config_name=stage, overrides=overrides, return_hydra_config=True)
+        except Exception as error:  # a value or key a schema refuses: the same message as the commands give
+            refused = schema_error(error)
+            if refused is None:
+                raise
+            raise refused from error
+    HydraConfig.instance().set_config(cfg)
+    return cfg

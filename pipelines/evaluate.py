@@ -23,11 +23,14 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from pipelines.cli import hydra_task, run_command
-from pipelines.schema import register
 from pipelines.config import ConfigError, build, code_revision, require_int, seed_everything, set_threads
-from pipelines.stage2_predict import json_ready, write_json
-from predictor.data import DataConfig, WindowSet, load_split, resolve_data_root
-from predictor.own_data import FilesConfig, load_dir
+from pipelines.schema import register
+from predictor.data.eth_ucy import DataConfig, WindowSet, load_split, resolve_data_root
+from predictor.data.own_files import FilesConfig, load_dir
+from predictor.training.checkpoint import load_checkpoint
+from predictor.training.run_record import json_ready, write_json
+from predictor.use.api import resolve_checkpoint, scorer_for
+from predictor.use.evaluate import checkpoint_record
 
 log = logging.getLogger("evaluate")
 
@@ -56,11 +59,6 @@ def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str]:
 
 def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Score the checkpoint on the configured data; returns what metrics.json holds."""
-    from attention_rl.scorer import limited_label
-    from predictor.api import resolve_checkpoint, scorer_for
-    from predictor.evaluation import evaluation_record
-    from predictor.train import load_checkpoint, recipe_of
-
     started = time.perf_counter()
     seed_everything(cfg.seed)
     require_int({"n_samples": cfg.eval.n_samples, "batch_windows": cfg.eval.batch_windows,
@@ -82,24 +80,15 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         raise ConfigError(f"no evaluation window in the data ({kind}): a window needs "
                           f"{windows.obs_len + windows.pred_len} consecutive frames of at least "
                           f"{cfg.data.get('min_peds', 2)} pedestrians; see {run_dir / 'data_report.json'}")
-    n = int(cfg.eval.n_samples)
-    result = evaluation_record(model, windows, scorer, n_samples=n, seed=int(cfg.seed),
-                               batch_windows=int(cfg.eval.batch_windows), max_pairs=int(cfg.eval.max_pairs),
-                               device=cfg.eval.device)
-    base = result["baselines"]
-    record: dict[str, Any] = {
-        "fold": fold, "data": kind, "model": "social_lstm", "fusion": model.config.fusion, "seed": int(cfg.seed),
-        "recipe": recipe_of(checkpoint, model), **result,
-        "checkpoint": str(checkpoint_path), "checkpoint_epoch": checkpoint.get("epoch"),
-        "scorer": None if scorer is None else limited_label(
-            scorer.source["kind"] if scorer.source["kind"] in ("random", "distance") else scorer.source["path"],
-            scorer.nearest_k),  # scorer_for resolved the file (or rebuilt the control): its source says which
-        "scorer_fingerprint": checkpoint.get("scorer_fingerprint"),
+    record: dict[str, Any] = {"fold": fold, "data": kind} | checkpoint_record(
+        model, checkpoint, checkpoint_path, scorer, windows, n_samples=int(cfg.eval.n_samples), seed=int(cfg.seed),
+        batch_windows=int(cfg.eval.batch_windows), max_pairs=int(cfg.eval.max_pairs), device=cfg.eval.device) | {
         "data_dir": str(cfg.data.get("dir")) if kind == "files" else None,
         "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
     write_json(run_dir / "metrics.json", record)
+    base = record["baselines"]
     log.info("%s on %s (%d windows, %d trajectories): ADE %.3f m, FDE %.3f m (constant velocity %.3f / %.3f, "
              "linear %.3f / %.3f); written to %s", checkpoint_path, fold, record["n_windows"],
              record["n_trajectories"], record["ade"], record["fde"], base["constant_velocity"]["ade"],
@@ -113,8 +102,8 @@ register("evaluate")  # the config groups' schemas, before Hydra composes
 @hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
 @hydra_task
 def main(cfg: DictConfig) -> float:
-    record = run(cfg, Path(HydraConfig.get().runtime.output_dir))
-    return float(record["ade"])
+    """One evaluation in Hydra's run directory; returns its ADE."""
+    return float(run(cfg, Path(HydraConfig.get().runtime.output_dir))["ade"])
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 
 from pipelines.cli import UserError, run_command
-from predictor.export import export_model
+from predictor.use.export import export_model
 
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "predictor" / "assets"
 

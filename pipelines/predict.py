@@ -5,11 +5,11 @@
 
 Writes ``output`` (columns ``frame, ped, step, x, y, sigma_x, sigma_y, rho``), ``<output stem>_attention.csv``
 (``frame, ped, neighbor, weight``) and with ``plot=true`` ``<output stem>.png``. All the work is
-:class:`predictor.api.Predictor`'s (the Python API); this file only maps the config onto it.
+:class:`predictor.use.api.Predictor`'s (the Python API); this file only maps the config onto it.
 
 ``fill=true [fill_short=cv]``: ``input`` is a TrajNet-style test file (``?`` for the positions to predict);
 ``output`` (default ``<input stem>_filled<input suffix>``) is the same file with every ``?`` row filled
-(:func:`predictor.trajnet.fill_unknown`).
+(:func:`predictor.use.trajnet.fill_unknown`).
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ import hydra
 from omegaconf import DictConfig
 
 from pipelines.cli import hydra_task, run_command
-from pipelines.schema import register
 from pipelines.config import ConfigError, build, set_threads
-from predictor.own_data import FilesConfig
+from pipelines.schema import register
+from predictor.data.own_files import FilesConfig
 
 log = logging.getLogger("predict")
 
@@ -51,7 +51,7 @@ def fill_options(cfg: DictConfig) -> tuple[bool, str]:
     fill, fill_short = cfg.get("fill", False), cfg.get("fill_short", "error")
     if not isinstance(fill, bool):
         raise ConfigError(f"fill={fill!r} must be true or false")
-    from predictor.trajnet import FILL_SHORT
+    from predictor.use.trajnet import FILL_SHORT
 
     if fill_short not in FILL_SHORT:
         raise ConfigError(f"fill_short={fill_short!r} must be one of {list(FILL_SHORT)} (error: a '?' row "
@@ -84,7 +84,7 @@ def fill_paths(cfg: DictConfig) -> tuple[Path, Path]:
 
 
 def load_predictor(cfg: DictConfig, data: FilesConfig):
-    from predictor.api import Predictor
+    from predictor.use.api import Predictor
 
     try:
         return Predictor.load(cfg.checkpoint, scorer_path=cfg.scorer.path, data=data, device=cfg.device,
@@ -94,8 +94,8 @@ def load_predictor(cfg: DictConfig, data: FilesConfig):
 
 
 def run_fill(cfg: DictConfig, data: FilesConfig, fill_short: str):
-    """Fill the '?' rows of a TrajNet-style file; returns the :class:`predictor.trajnet.FillResult`."""
-    from predictor.trajnet import fill_unknown
+    """Fill the '?' rows of a TrajNet-style file; returns the :class:`predictor.use.trajnet.FillResult`."""
+    from predictor.use.trajnet import fill_unknown
 
     source, output = fill_paths(cfg)
     set_threads(cfg.num_threads)

@@ -22,33 +22,13 @@ from pathlib import Path
 from typing import Any
 
 from pipelines.cli import run_command
-from pipelines.config import ConfigError, UserError, repo_root, schema_error
+from pipelines.config import ConfigError, UserError, compose_stage
+from pipelines.settings import stage1_settings, stage2_settings
+from predictor.stage import prepare_data
 
 STAGES = {"stage1": "pipelines.stage1_rl", "stage2": "pipelines.stage2_predict"}
 BASE_OVERRIDES = ["preset=quick"]
 DEFAULT_OUT = Path("outputs") / "quickstart"
-
-
-def compose_stage(stage: str, overrides: list[str]) -> Any:
-    """The job config ``python -m pipelines.<stage> <overrides>`` would see (``${hydra:...}`` resolvable)."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.core.hydra_config import HydraConfig
-
-    from pipelines.schema import register
-
-    register(stage)
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(repo_root() / "conf"), version_base="1.3"):
-        try:
-            cfg = compose(config_name=stage, overrides=overrides, return_hydra_config=True)
-        except Exception as error:  # a value or key a schema refuses: the same message as the commands give
-            refused = schema_error(error)
-            if refused is None:
-                raise
-            raise refused from error
-    HydraConfig.instance().set_config(cfg)
-    return cfg
 
 
 def route_overrides(args: list[str]) -> tuple[dict[str, list[str]], Path]:
@@ -96,17 +76,15 @@ def check_output_folder(out: Path) -> None:
 
 def preflight(routed: dict[str, list[str]]) -> None:
     """Every override valid for its stage and stage 2's data readable, before any training."""
-    from pipelines import stage1_rl, stage2_predict
-
     try:
-        stage1_rl.settings_from_config(compose_stage("stage1", BASE_OVERRIDES + routed["stage1"]))
+        stage1_settings(compose_stage("stage1", BASE_OVERRIDES + routed["stage1"]))
     except UserError as error:
         raise UserError(f"stage 1: {error}") from error
     try:
         # stage 2's scorer is the one stage 1 will export; the shipped one stands in for this check
-        stage2 = stage2_predict.settings_from_config(compose_stage("stage2", BASE_OVERRIDES + routed["stage2"]))
+        stage2 = stage2_settings(compose_stage("stage2", BASE_OVERRIDES + routed["stage2"]))
         if stage2.data_name == "eth_ucy":
-            windows = stage2_predict.prepare_data(stage2)  # reads (and md5-checks) every file of the fold
+            windows = prepare_data(stage2)  # reads (and md5-checks) every file of the fold
             empty = [split for split, w in windows.items() if len(w) == 0]
             if empty:
                 raise UserError(f"data.fold={stage2.data.fold}: no windows in the {empty} split(s)")

@@ -1,7 +1,7 @@
 """Hydra structured configs: each config group is checked against the dataclass that uses it.
 
 The settings are defined once, by the dataclasses where the code uses them (``crowdenv.env.EnvConfig``,
-``predictor.train.TrainConfig``...). This module derives an OmegaConf schema from each (types OmegaConf
+``predictor.training.config.TrainConfig``...). This module derives an OmegaConf schema from each (types OmegaConf
 cannot hold, such as ``int | tuple[int, int]``, become ``Any``; tuples become lists) and stores it in
 Hydra's ConfigStore under ``schema/``; the YAML of a group names it first in its ``defaults:``, so a
 mistyped value or an unknown key is refused while Hydra composes, and the ranges are checked by the
@@ -154,11 +154,11 @@ def register_stage1() -> None:
 
 def register_stage2() -> None:
     """data/, predictor/ and conf/stage2.yaml's ``train`` (evaluate and predict use data/files)."""
-    from predictor.data import DataConfig
-    from predictor.model import ModelConfig
-    from predictor.own_data import FilesConfig
-    from predictor.synthetic import SyntheticConfig
-    from predictor.train import TrainConfig
+    from predictor.data.eth_ucy import DataConfig
+    from predictor.data.own_files import FilesConfig
+    from predictor.data.synthetic import SyntheticConfig
+    from predictor.model.network import ModelConfig
+    from predictor.training.config import TrainConfig
 
     store("data/eth_ucy", "data",
           schema_of(DataConfig, extra=(("name", str, "eth_ucy"),), name="EthUcyDataSchema"))

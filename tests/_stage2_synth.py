@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from predictor.data import WindowSet
+from predictor.data.eth_ucy import WindowSet
 
 
 def synthetic_windows(sizes: list[int], seed: int = 0, seq_len: int = 20, dt: float = 0.4,

@@ -15,11 +15,19 @@ import torch
 
 from attention_rl.control_scorers import DistanceScorer
 from attention_rl.scorer import SCORER_KINDS, build_scorer, random_scorer
-from pipelines.quickstart import compose_stage
-from pipelines.report import ReportError, make_report
-from pipelines.report_study import STUDY_COLUMNS, paired_differences, paired_interval, scorer_label, study_rows
-from pipelines.stage2_predict import finished_record, settings_from_config
-from predictor.attention_cache import scorer_fingerprint
+from pipelines.config import compose_stage
+from pipelines.report import make_report
+from pipelines.settings import stage2_settings
+from predictor.evaluation.report import ReportError
+from predictor.evaluation.study import (
+    STUDY_COLUMNS,
+    paired_differences,
+    paired_interval,
+    scorer_label,
+    study_rows,
+)
+from predictor.training.attention_cache import scorer_fingerprint
+from predictor.training.run_record import RunConflictError, finished_record
 
 CELLS = {"improved_none": ("improved", "none", "trained"), "improved_embed": ("improved", "embed", "trained"),
          "improved_weighted": ("improved", "weighted", "trained"),
@@ -91,7 +99,7 @@ def test_build_scorer_kinds_and_fingerprints() -> None:
 def test_each_study_cell_sets_recipe_fusion_and_scorer(cell: str) -> None:
     recipe, fusion, kind = CELLS[cell]
     cfg = compose_stage("stage2", [f"study={cell}", "data.fold=zara1"])
-    settings = settings_from_config(cfg)
+    settings = stage2_settings(cfg)
     assert (settings.recipe, settings.model.fusion, settings.scorer_kind) == (recipe, fusion, kind)
     assert cfg.study_cell == cell
     assert settings.train.epochs == (6 if recipe == "improved" else 30)
@@ -111,7 +119,7 @@ def test_bad_scorer_config_names_the_key() -> None:
     for override, key in (("scorer.kind=uniform", "scorer.kind"), ("scorer.temperature=0", "scorer.temperature"),
                           ("scorer.seed=-2", "scorer.seed")):
         with pytest.raises(ConfigError, match=key):
-            settings_from_config(compose_stage("stage2", [override]))
+            stage2_settings(compose_stage("stage2", [override]))
 
 
 def test_finished_run_is_recognised_on_another_machine(tmp_path: Path) -> None:
@@ -129,9 +137,8 @@ def test_finished_run_is_recognised_on_another_machine(tmp_path: Path) -> None:
     assert finished_record(tmp_path, cfg)["ade"] == 0.5
     then["train"]["lr"] = 0.5
     (tmp_path / "metrics.json").write_text(json.dumps({"ade": 0.5, "config": then}))
-    from pipelines.config import ConfigError
 
-    with pytest.raises(ConfigError, match="another config"):
+    with pytest.raises(RunConflictError, match="another config"):
         finished_record(tmp_path, cfg)
 
 
@@ -237,8 +244,8 @@ def test_report_writes_the_study_csv_table_and_plot(tmp_path: Path) -> None:
 def test_a_control_checkpoint_rebuilds_its_scorer_and_checks_it() -> None:
     """pipelines.evaluate on a control run's checkpoint needs no scorer file: the checkpoint says how to
     rebuild it, and the fingerprint check still guards it."""
-    from predictor.api import ScorerMismatchError, scorer_for
-    from predictor.model import ModelConfig, SocialLSTM
+    from predictor.model.network import ModelConfig, SocialLSTM
+    from predictor.use.api import ScorerMismatchError, scorer_for
 
     model = SocialLSTM(ModelConfig(fusion="embed"))
     for scorer in (build_scorer("distance", temperature=0.5), build_scorer("random", seed=2)):

@@ -1,10 +1,10 @@
-"""predictor.baselines against hand-computed values."""
+"""predictor.evaluation.baselines against hand-computed values."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from predictor.baselines import constant_velocity, linear_fit
+from predictor.evaluation.baselines import constant_velocity, linear_fit
 
 
 def test_constant_velocity_repeats_last_displacement():

@@ -9,7 +9,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from attention_rl.features import frame_features
 from attention_rl.scorer import random_scorer
 from bench.stage2 import network_macs, recipe_model_config, recipe_nearest_k, scorer_macs, synthetic_scene
-from predictor.model import PairIndex, SocialLSTM
+from predictor.model.network import PairIndex, SocialLSTM
 
 
 def _counted_macs(fn) -> float:

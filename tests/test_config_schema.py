@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from pipelines.config import ConfigError
-from pipelines.stage2_predict import finished_record, with_schema_defaults
+from predictor.training.run_record import RunConflictError, finished_record, with_schema_defaults
 
 REPO = Path(__file__).resolve().parents[1]
 STUDY_RUN = REPO / "results" / "attention_study" / "runs" / "improved_none" / "eth_seed0"
@@ -46,7 +46,7 @@ def test_a_run_recorded_before_a_field_entered_the_job_config_is_still_finished(
     assert with_schema_defaults(old, cfg)["train"]["nll_weight"] == 0.01
     old["train"]["nll_weight"] = 0.5  # a recorded value is compared, never replaced by a default
     (tmp_path / "metrics.json").write_text(json.dumps({"ade": 1.0, "config": old}))
-    with pytest.raises(ConfigError, match="another config"):
+    with pytest.raises(RunConflictError, match="another config"):
         finished_record(tmp_path, cfg)
 
 

@@ -1,4 +1,4 @@
-"""predictor.data: validation, tracks, the window rule, folds, cache."""
+"""predictor.data.eth_ucy: validation, tracks, the window rule, folds, cache."""
 from __future__ import annotations
 
 import hashlib
@@ -9,9 +9,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from predictor import data as D
-from predictor.data import (FOLDS, RECORDINGS, SPLITS, DataConfig, DataFileError, WindowSet, load_files,
-                            load_split, read_trajectory_file, resolve_data_root, split_files)
+from predictor.data import eth_ucy as D
+from predictor.data.eth_ucy import (
+    FOLDS,
+    RECORDINGS,
+    SPLITS,
+    DataConfig,
+    DataFileError,
+    WindowSet,
+    load_files,
+    load_split,
+    read_trajectory_file,
+    resolve_data_root,
+    split_files,
+)
 
 
 def _write(path: Path, rows: list[tuple]) -> Path:
@@ -91,7 +102,7 @@ def test_root_explicit_env_and_errors(tmp_path, monkeypatch):
     for sub in ("all_data", "train", "val"):
         (tmp_path / "shared" / "data" / "eth_ucy" / sub).mkdir(parents=True)
     assert resolve_data_root(None) == D.SHIPPED_ROOT.resolve()
-    assert D.SHIPPED_ROOT.is_relative_to(Path(D.__file__).resolve().parent)
+    assert D.SHIPPED_ROOT.is_relative_to(Path(D.__file__).resolve().parents[1])  # inside the predictor package
 
 
 def test_shipped_copy_is_complete_and_md5_checked():

@@ -1,18 +1,17 @@
-"""predictor.evaluation: the metrics.json record (alone, Col-I, baselines) built once for every command."""
+"""predictor.evaluation.record: the metrics.json record (alone, Col-I, baselines) built once for every command."""
 from __future__ import annotations
 
 import numpy as np
 import torch
-
 from _stage2_synth import synthetic_windows
-from attention_rl.scorer import random_scorer
-from predictor import metrics
-from predictor.baselines import constant_velocity
-from predictor.evaluation import alone, evaluation_record
-from predictor.model import ModelConfig
-from predictor.train import build_model, predict
 
-torch.set_num_threads(1)
+from attention_rl.scorer import random_scorer
+from predictor.evaluation import metrics
+from predictor.evaluation.baselines import constant_velocity
+from predictor.evaluation.record import alone, evaluation_record
+from predictor.model.network import ModelConfig
+from predictor.model.rollout import predict
+from predictor.training.checkpoint import build_model
 
 
 def _windows():

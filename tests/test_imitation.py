@@ -14,7 +14,13 @@ from attention_rl.imitation import (
 )
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
-from attention_rl.rl_common import DEMO_STREAM, discounted_returns, episode_seed, make_optimizer, step_discount
+from attention_rl.rl_common import (
+    DEMO_STREAM,
+    discounted_returns,
+    episode_seed,
+    make_optimizer,
+    step_discount,
+)
 from crowdenv.env import CrowdEnv
 
 SMALL = dict(mlp1_dims=(32, 32), mlp2_dims=(32, 16), attention_dims=(32, 1), mlp3_dims=(32, 1))

@@ -11,15 +11,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-
 from _stage2_synth import synthetic_windows
-from attention_rl.scorer import random_scorer
-from predictor.model import FUSIONS, ModelConfig, SocialLSTM
-from predictor.batching import make_batch
-from predictor.rollout import rollout, sample_rollouts
-from predictor.train import predict
 
-torch.set_num_threads(1)  # tiny tensors: a second thread only adds contention on a shared machine
+from attention_rl.scorer import random_scorer
+from predictor.model.batching import make_batch
+from predictor.model.network import FUSIONS, ModelConfig, SocialLSTM
+from predictor.model.rollout import predict, rollout, sample_rollouts
+
 OBS = 8
 
 

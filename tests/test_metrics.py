@@ -1,11 +1,18 @@
-"""predictor.metrics against hand-computed values."""
+"""predictor.evaluation.metrics against hand-computed values."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from predictor.metrics import (ade, aggregate_per_file, best_of_k, displacement_errors, fde, per_file_metrics,
-                               summary)
+from predictor.evaluation.metrics import (
+    ade,
+    aggregate_per_file,
+    best_of_k,
+    displacement_errors,
+    fde,
+    per_file_metrics,
+    summary,
+)
 
 # two trajectories of 2 steps; errors (3-4-5 triangles): traj 0 -> 5, 10; traj 1 -> 0, 1
 TRUTH = np.array([[[3.0, 4.0], [6.0, 8.0]], [[1.0, 1.0], [2.0, 1.0]]])
@@ -86,7 +93,7 @@ def _trajnet_collision(path1: np.ndarray, path2: np.ndarray, radius: float = 0.1
 
 
 def test_collisions_match_the_trajnet_definition_on_random_scenes():
-    from predictor.metrics import collision_rate, collisions
+    from predictor.evaluation.metrics import collision_rate, collisions
 
     rng = np.random.default_rng(3)
     sizes = np.array([1, 2, 5, 3, 7, 2])
@@ -104,7 +111,7 @@ def test_collisions_match_the_trajnet_definition_on_random_scenes():
 
 
 def test_collision_between_steps_is_found_and_windows_are_separate():
-    from predictor.metrics import collisions
+    from predictor.evaluation.metrics import collisions
 
     t = np.arange(12)[:, None]
     # A and B cross the origin between steps 5 and 6 (their positions at the steps are >= 0.7 m apart)

@@ -7,16 +7,23 @@ import math
 import numpy as np
 import pytest
 import torch
-
 from _stage2_synth import synthetic_windows
-from attention_rl.scorer import random_scorer
-from predictor.model import (FUSIONS, Gaussian2D, ModelConfig, PairIndex, SocialLSTM, gaussian_from_raw,
-                             grid_cells, pool, sequence_nll)
-from predictor.attention_cache import window_attention
-from predictor.batching import make_batch
-from predictor.rollout import rollout
 
-torch.set_num_threads(1)  # tiny tensors: a second thread only adds contention on a shared machine
+from attention_rl.scorer import random_scorer
+from predictor.model.batching import make_batch
+from predictor.model.network import (
+    FUSIONS,
+    Gaussian2D,
+    ModelConfig,
+    PairIndex,
+    SocialLSTM,
+    gaussian_from_raw,
+    grid_cells,
+    pool,
+)
+from predictor.model.paper import sequence_nll
+from predictor.model.rollout import rollout
+from predictor.training.attention_cache import window_attention
 
 
 @pytest.fixture(scope="module")
@@ -211,7 +218,7 @@ def test_rollout_observed_phase_matches_teacher_forcing(fusion, scorer, windows,
 def test_rollout_with_truth_as_predictions_reproduces_training_weights(scorer, windows, attention):
     """Weights computed step by step from fed-back positions equal the ground-truth weights when
     the fed-back positions are the truth (same velocities, headings, scorer calls)."""
-    from predictor.scene import scene_frames, scorer_weights
+    from predictor.model.scene import scene_frames, scorer_weights
 
     b = make_batch(windows, np.arange(len(windows)), attention)
     steps = []

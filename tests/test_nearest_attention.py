@@ -18,9 +18,10 @@ import torch
 from attention_rl.control_scorers import DistanceScorer
 from attention_rl.features import Features, frame_features, nearest_order
 from attention_rl.scorer import build_scorer, load_scorer, random_scorer
-from pipelines.quickstart import compose_stage
-from pipelines.stage2_predict import finished_record, settings_from_config
-from predictor.attention_cache import scorer_fingerprint
+from pipelines.config import compose_stage
+from pipelines.settings import stage2_settings
+from predictor.training.attention_cache import scorer_fingerprint
+from predictor.training.run_record import RunConflictError, finished_record
 
 REPO = Path(__file__).resolve().parents[1]
 SCORER = REPO / "attention_rl" / "assets" / "scorer.pt"
@@ -150,7 +151,7 @@ def test_sources_labels_and_fingerprints_carry_k() -> None:
     assert scorer_fingerprint(random_scorer(1).restrict(5)) != scorer_fingerprint(random_scorer(1))
     assert build_scorer("distance", nearest_k=5).source == {"kind": "distance", "temperature": 1.0, "nearest_k": 5}
     assert scorer_fingerprint(DistanceScorer().restrict(5)) != scorer_fingerprint(DistanceScorer())
-    settings = settings_from_config(compose_stage("stage2", ["study=improved_embed", "scorer.nearest_k=5"]))
+    settings = stage2_settings(compose_stage("stage2", ["study=improved_embed", "scorer.nearest_k=5"]))
     assert settings.scorer_label == "default+nearest5" and settings.build_scorer().nearest_k == 5
 
 
@@ -159,13 +160,13 @@ def test_bad_nearest_k_names_the_key() -> None:
 
     for bad in ("0", "-3", "2.5", "true", "five"):
         with pytest.raises(ConfigError, match="scorer.nearest_k"):
-            settings_from_config(compose_stage("stage2", [f"scorer.nearest_k={bad}"]))
+            stage2_settings(compose_stage("stage2", [f"scorer.nearest_k={bad}"]))
 
 
 def test_a_checkpoint_restores_its_k(tmp_path: Path) -> None:
     """pipelines.evaluate rebuilds the scorer a checkpoint was trained with, k included, and checks it."""
-    from predictor.api import ScorerMismatchError, scorer_for
-    from predictor.model import ModelConfig, SocialLSTM
+    from predictor.model.network import ModelConfig, SocialLSTM
+    from predictor.use.api import ScorerMismatchError, scorer_for
 
     model = SocialLSTM(ModelConfig(fusion="embed"))
     for scorer in (build_scorer("trained", SCORER, nearest_k=5), build_scorer("distance", nearest_k=3)):
@@ -181,7 +182,6 @@ def test_a_checkpoint_restores_its_k(tmp_path: Path) -> None:
 def test_runs_recorded_before_nearest_k_existed_are_still_finished(tmp_path: Path) -> None:
     from omegaconf import OmegaConf
 
-    from pipelines.config import ConfigError
 
     full = compose_stage("stage2", ["study=improved_embed", "data.fold=zara1"])
     cfg = OmegaConf.masked_copy(full, [k for k in full if k != "hydra"])
@@ -190,12 +190,12 @@ def test_runs_recorded_before_nearest_k_existed_are_still_finished(tmp_path: Pat
     (tmp_path / "metrics.json").write_text(json.dumps({"ade": 0.5, "config": then}))
     assert finished_record(tmp_path, cfg)["ade"] == 0.5
     cfg.scorer.nearest_k = 5  # but a run that limits attention is another run
-    with pytest.raises(ConfigError, match="another config"):
+    with pytest.raises(RunConflictError, match="another config"):
         finished_record(tmp_path, cfg)
 
 
 def test_report_names_the_limited_attention() -> None:
-    from pipelines.report import model_label
+    from predictor.evaluation.report import model_label
 
     assert model_label("social_lstm", "embed", "improved", "default+nearest5") == \
         "Attention-Social-LSTM (embed) [improved, nearest-5]"

@@ -14,19 +14,26 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from _stage2_synth import synthetic_windows
 from hydra import compose, initialize_config_dir
 
-from _stage2_synth import synthetic_windows
 from attention_rl.scorer import export_scorer, load_scorer, random_scorer
-from predictor.api import (ATTENTION_COLUMNS, PREDICTION_COLUMNS, Predictor, ScorerMismatchError,
-                           resolve_checkpoint, rollout_with_gaussians)
-from predictor.data import DataFileError
-from predictor.model import ModelConfig, PairIndex
-from predictor.own_data import FilesConfig, apply_homography, load_dir, observed_scenes, read_file
-from predictor.rollout import rollout
-from predictor.train import TrainConfig, load_checkpoint, train
+from predictor.data.eth_ucy import DataFileError
+from predictor.data.own_files import FilesConfig, apply_homography, load_dir, observed_scenes, read_file
+from predictor.model.network import ModelConfig, PairIndex
+from predictor.model.rollout import rollout
+from predictor.training.checkpoint import load_checkpoint
+from predictor.training.config import TrainConfig
+from predictor.training.loop import train
+from predictor.use.api import (
+    ATTENTION_COLUMNS,
+    PREDICTION_COLUMNS,
+    Predictor,
+    ScorerMismatchError,
+    resolve_checkpoint,
+    rollout_with_gaussians,
+)
 
-torch.set_num_threads(1)
 REPO = Path(__file__).resolve().parent.parent
 CONF = str(REPO / "conf")
 TINY = dict(embedding_dim=8, hidden_dim=16, dropout=0.0)
@@ -133,7 +140,7 @@ def test_evaluate_needs_the_checkpoints_scorer(tmp_path, models):
 
 
 def test_default_checkpoint_missing_is_a_clear_error(tmp_path, monkeypatch):
-    from predictor import api
+    from predictor.use import api
     monkeypatch.setattr(api, "DEFAULT_CHECKPOINT", tmp_path / "all_scenes.pt")
     with pytest.raises(FileNotFoundError, match="all_scenes.pt does not exist yet"):
         resolve_checkpoint(None)
@@ -242,7 +249,7 @@ def test_sliding_scenes_and_a_pedestrian_alone(models, caplog):
     rows += [(f * 10, 3, 1.0, 1.0) for f in range(8, 11)]  # 3 frames: too short everywhere
     df = pd.DataFrame(rows, columns=["frame", "ped", "x", "y"])
     predictor = Predictor.load(models["none"])
-    with caplog.at_level(logging.INFO, logger="predictor.api"):
+    with caplog.at_level(logging.INFO, logger="predictor.use.api"):
         result = predictor.predict_result(df, sliding=True)
     # ped 1 ends 8-frame windows at frames 70, 80, 90; ped 2 at 110, 120
     got = result.predictions.groupby("frame")["ped"].unique().map(sorted).to_dict()
@@ -256,7 +263,7 @@ def test_sliding_scenes_and_a_pedestrian_alone(models, caplog):
 
 
 def read_file_like(df: pd.DataFrame) -> pd.DataFrame:
-    from predictor.own_data import prepare_table
+    from predictor.data.own_files import prepare_table
 
     return prepare_table(df, FilesConfig())
 
@@ -274,8 +281,8 @@ def test_load_dir_reports_every_file(tmp_path):
 
 def test_shipped_scorer_is_found_by_fingerprint(tmp_path, monkeypatch):
     """A shipped model trained with an older scorer still finds it after the default scorer changes."""
-    from predictor import api
-    from predictor.attention_cache import scorer_fingerprint
+    from predictor.training.attention_cache import scorer_fingerprint
+    from predictor.use import api
     assets = tmp_path / "assets"
     assets.mkdir()
     export_scorer(random_scorer(11).scorer, assets / "scorer.pt", {})
@@ -316,7 +323,7 @@ def test_exported_model_is_smaller_and_predicts_the_same(tmp_path, models):
 
 
 def test_export_refuses_an_unfinished_run(tmp_path):
-    from predictor.export import export_model
+    from predictor.use.export import export_model
     (tmp_path / "run" / "checkpoints").mkdir(parents=True)
     with pytest.raises(FileNotFoundError, match="best.pt"):
         export_model(tmp_path / "run", tmp_path / "out", "x")

@@ -1,5 +1,5 @@
 """Protocol test: constant-velocity (and linear) ADE/FDE on each fold's test split, computed by
-predictor.data + predictor.baselines + predictor.metrics, equal an independent plain-Python
+predictor.data.eth_ucy + predictor.evaluation.baselines + predictor.evaluation.metrics, equal an independent plain-Python
 computation that reads the raw files and cuts windows by Social GAN's own loop (consecutive unique
 frame ids of the file, pedestrians present in all 20 frames, more than one pedestrian)."""
 from __future__ import annotations
@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from predictor.baselines import constant_velocity, linear_fit
-from predictor.data import FOLDS, DataConfig, load_split, resolve_data_root
-from predictor.metrics import per_file_metrics, summary
+from predictor.data.eth_ucy import FOLDS, DataConfig, load_split, resolve_data_root
+from predictor.evaluation.baselines import constant_velocity, linear_fit
+from predictor.evaluation.metrics import per_file_metrics, summary
 
 OBS, PRED = 8, 12
 MD5 = {  # DATA.md: this ETH/UCY variant

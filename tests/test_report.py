@@ -6,7 +6,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipelines.report import ReportError, collect_runs, make_report, summarise
+from pipelines.report import make_report
+from predictor.evaluation.report import ReportError, collect_runs, summarise
 
 FOLDS = ["eth", "hotel", "univ", "zara1", "zara2"]
 
@@ -80,7 +81,7 @@ def test_bad_inputs_are_named(tmp_path: Path) -> None:
 
 
 def test_recipes_are_separate_columns_and_the_neighbour_table_reads_alone_and_col_i(tmp_path: Path) -> None:
-    from pipelines.report import neighbour_table
+    from predictor.evaluation.report import neighbour_table
 
     for k, fold in enumerate(FOLDS):
         write_run(tmp_path / "paper", fold, "social_lstm", "embed", 0, 0.6)

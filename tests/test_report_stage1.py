@@ -6,8 +6,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipelines.report import ReportError, make_report
-from pipelines.report_stage1 import Stage1ReportError, collect_stage1_runs, summarise_stage1
+from attention_rl.report import Stage1ReportError, collect_stage1_runs, summarise_stage1
+from pipelines.report import make_report
+from predictor.evaluation.report import ReportError
 
 METRICS = {"success_rate": 0.9, "collision_rate": 0.05, "timeout_rate": 0.05, "mean_time_to_goal": 11.0,
            "mean_discounted_reward": 0.28, "discomfort_frequency": 0.2, "episodes": 500.0}

@@ -235,10 +235,22 @@ def test_distill_loss_splits_mse_into_state_level_and_action_offsets():
 
 def test_dqn_q_warm_start_fits_the_lookahead_values():
     """The Q network regressed on r + gamma V(s') of every action: targets equal lookahead_q at the
-    visited states, the fit improves, the target network is a copy, and the greedy actions agree more
-    often than the random head's."""
-    from attention_rl.sb3_dqn import (DQNConfig, action_agreement, collect_lookahead_targets, distill_lookahead_q,
-                                      make_dqn)
+    visited states, the fit improves, the target network is a copy, and the fitted Q, measured against
+    the untrained head of the same run, ranks the actions like the look-ahead and its greedy action
+    loses little look-ahead value.
+
+    Exact greedy-action agreement is no threshold here: neighbouring actions differ by ~1e-2 in value,
+    so which of two nearly equal actions wins moves with round-off (8 fits of 100 epochs that differ
+    only in the minibatch order gave agreements from 0.50 to 0.73, value lost per state 0.0006 to
+    0.0017 against the untrained head's 0.10, centred correlations 0.98 to 0.99, final / first epoch
+    loss at most 0.0004)."""
+    from attention_rl.sb3_dqn import (
+        DQNConfig,
+        action_agreement,
+        collect_lookahead_targets,
+        distill_lookahead_q,
+        make_dqn,
+    )
 
     env = make_env()
     torch.manual_seed(0)
@@ -252,14 +264,24 @@ def test_dqn_q_warm_start_fits_the_lookahead_values():
     first = {k: v[0] for k, v in observations.items()}
     np.testing.assert_allclose(targets[0], lookahead_q(env, net, first, 0.9), rtol=1e-5, atol=1e-6)
 
-    def agreement() -> float:
-        return action_agreement(model, observations, targets)
+    def fit_of_q() -> tuple[float, float, float]:
+        """(agreement of the greedy actions, mean look-ahead value lost by Q's greedy action, mean
+        correlation across actions of Q's and the targets' offsets from their state means)."""
+        with torch.no_grad():
+            q = model.q_net({k: torch.as_tensor(v) for k, v in observations.items()}).numpy()
+        lost = targets.max(-1) - targets[np.arange(n), q.argmax(-1)]
+        qc, tc = q - q.mean(-1, keepdims=True), targets - targets.mean(-1, keepdims=True)
+        corr = (qc * tc).sum(-1) / np.sqrt((qc**2).sum(-1) * (tc**2).sum(-1))
+        return action_agreement(model, observations, targets), float(lost.mean()), float(corr.mean())
 
-    before = agreement()
-    losses = distill_lookahead_q(model, observations, targets, epochs=200, lr=3e-3, batch_size=16, seed=0,
+    agree_before, lost_before, corr_before = fit_of_q()
+    losses = distill_lookahead_q(model, observations, targets, epochs=100, lr=3e-3, batch_size=16, seed=0,
                                  centered_weight=100.0)
+    agree_after, lost_after, corr_after = fit_of_q()
     assert losses[-1] < 0.01 * losses[0]
-    assert agreement() >= 0.75 > before
+    assert corr_after > 0.9 and corr_before < 0.5  # the ranking of the 81 actions is learned (untrained: -0.19)
+    assert lost_before > 0.01 and lost_after < 0.1 * lost_before  # the greedy action is (nearly) the best one
+    assert agree_after > agree_before  # and it is the look-ahead's own more often than the untrained head's
     for k, v in model.q_net.state_dict().items():
         assert torch.equal(model.q_net_target.state_dict()[k], v)
 

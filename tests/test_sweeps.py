@@ -66,13 +66,12 @@ def test_a_rerun_sweep_skips_finished_runs_and_refuses_another_config(tmp_path: 
 def test_finished_record_refuses_a_different_config(tmp_path: Path) -> None:
     from omegaconf import OmegaConf
 
-    from pipelines.config import ConfigError
-    from pipelines.stage2_predict import finished_record, write_json
+    from predictor.training.run_record import RunConflictError, finished_record, write_json
 
     cfg = OmegaConf.create({"seed": 0, "resume": True, "data": {"fold": "eth"}})
     assert finished_record(tmp_path, cfg) is None
     write_json(tmp_path / "metrics.json", {"ade": 0.5, "config": {"seed": 0, "resume": False, "data": {"fold": "eth"}}})
     assert finished_record(tmp_path, cfg)["ade"] == 0.5  # resume itself does not count
-    with pytest.raises(ConfigError, match="another config"):
+    with pytest.raises(RunConflictError, match="another config"):
         finished_record(tmp_path, OmegaConf.create({"seed": 1, "resume": True, "data": {"fold": "eth"}}))
     assert not list(tmp_path.glob(".*.tmp"))

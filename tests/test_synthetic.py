@@ -1,4 +1,4 @@
-"""predictor.synthetic: an ETH/UCY-shaped folder that the folds load unchanged."""
+"""predictor.data.synthetic: an ETH/UCY-shaped folder that the folds load unchanged."""
 from __future__ import annotations
 
 import subprocess
@@ -7,10 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from predictor.baselines import constant_velocity
-from predictor.data import FOLDS, RECORDINGS, SPLITS, DataConfig, load_split, read_trajectory_file
-from predictor.metrics import ade
-from predictor.synthetic import SyntheticConfig, make_synthetic_dataset
+from predictor.data.eth_ucy import FOLDS, RECORDINGS, SPLITS, DataConfig, load_split, read_trajectory_file
+from predictor.data.synthetic import SyntheticConfig, make_synthetic_dataset
+from predictor.evaluation.baselines import constant_velocity
+from predictor.evaluation.metrics import ade
 
 SMALL = dict(scenes_per_file=3, humans_per_scene=4, val_scenes=1, max_scene_time=20.0)
 
@@ -61,7 +61,7 @@ def test_synthetic_config_errors(overrides, match):
 
 
 def test_predictor_does_not_import_crowdenv():
-    code = ("import sys, predictor.data, predictor.metrics, predictor.baselines, predictor.synthetic; "
+    code = ("import sys, predictor.data, predictor.evaluation.metrics, predictor.evaluation.baselines, predictor.data.synthetic; "
             "sys.exit(int('crowdenv' in sys.modules))")
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
 

@@ -7,13 +7,14 @@ import csv
 import numpy as np
 import pytest
 import torch
-
 from _stage2_synth import synthetic_windows
-from attention_rl.scorer import random_scorer
-from predictor.model import ModelConfig
-from predictor.train import TrainConfig, TrainingDivergedError, evaluate, load_checkpoint, train
 
-torch.set_num_threads(1)  # tiny tensors: a second thread only adds contention on a shared machine
+from attention_rl.scorer import random_scorer
+from predictor.evaluation.record import model_metrics
+from predictor.model.network import ModelConfig
+from predictor.training.checkpoint import load_checkpoint
+from predictor.training.config import TrainConfig
+from predictor.training.loop import TrainingDivergedError, train
 
 
 @pytest.fixture(scope="module")
@@ -35,13 +36,19 @@ def _cfg(tmp_path, **kw) -> TrainConfig:
 
 
 def test_tiny_training_decreases_the_loss(tmp_path, data, scorer):
+    """Training takes the NLL well below its first epoch's, on the training and the validation windows.
+    The best later epoch counts, not the last: this tiny NLL training spikes from epoch to epoch (of six
+    seeds, one ended with a training loss above its first epoch's, another with a validation NLL of 20.9),
+    so the last epoch is a coin that round-off can flip. The best later epoch was at least 1.3 nats below
+    the first, on both, for each of the six seeds (0.5 asked)."""
     train_set, val_set = data
     hist = train(ModelConfig(fusion="embed", dropout=0.0), _cfg(tmp_path, epochs=6), train_set, val_set, scorer,
                  tmp_path / "run")
     losses = [h["train_loss"] for h in hist]
+    val_losses = [h["val_loss"] for h in hist]
     assert len(hist) == 6 and all(np.isfinite(losses))
-    assert losses[-1] < losses[0] - 0.5
-    assert hist[-1]["val_loss"] < hist[0]["val_loss"]
+    assert min(losses[1:]) < losses[0] - 0.5
+    assert min(val_losses[1:]) < val_losses[0] - 0.5
     rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
     assert [int(r["epoch"]) for r in rows] == list(range(1, 7))
     assert set(rows[0]) == {"epoch", "train_loss", "val_loss", "val_ade", "val_fde", "seconds"}
@@ -101,14 +108,14 @@ def test_evaluate_reports_deterministic_and_best_of_k(tmp_path, data, scorer):
     train_set, val_set = data
     train(ModelConfig(fusion="embed"), _cfg(tmp_path, epochs=1), train_set, val_set, scorer, tmp_path / "run")
     model, _ = load_checkpoint(tmp_path / "run" / "checkpoints" / "last.pt")
-    out = evaluate(model, val_set, scorer, n_samples=20, seed=0)
+    out = model_metrics(model, val_set, scorer, n_samples=20, seed=0)
     assert out["n_windows"] == 3 and out["n_trajectories"] == 9
     for key in ("ade", "fde", "ade_best_of_20", "fde_best_of_20"):
         assert np.isfinite(out[key]) and out[key] >= 0
     assert out["ade_best_of_20"] <= out["ade"] * 1.5
     assert set(out["per_file"]) == {"synth0", "synth1"}
     assert sum(v["n_trajectories"] for v in out["per_file"].values()) == 9
-    again = evaluate(model, val_set, scorer, n_samples=20, seed=0)
+    again = model_metrics(model, val_set, scorer, n_samples=20, seed=0)
     assert again["ade_best_of_20"] == out["ade_best_of_20"]  # seeded
 
 

@@ -10,14 +10,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-import torch
 
 from pipelines.config import ConfigError
-from predictor.api import Predictor
-from predictor.data import DataFileError, read_trajectory_file, resolve_data_root
-from predictor.trajnet import NUMBER_FORMAT, fill_unknown
+from predictor.data.eth_ucy import DataFileError, read_trajectory_file, resolve_data_root
+from predictor.use.api import Predictor
+from predictor.use.trajnet import NUMBER_FORMAT, fill_unknown
 
-torch.set_num_threads(1)
 REPO = Path(__file__).resolve().parent.parent
 ENV = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"}
 OBS, PRED = 8, 12

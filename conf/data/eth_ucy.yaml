@@ -1,4 +1,4 @@
-# ETH/UCY in meters at 2.5 fps (schema: predictor.data.DataConfig).
+# ETH/UCY in meters at 2.5 fps (schema: predictor.data.eth_ucy.DataConfig).
 defaults:
   - /schema/data/eth_ucy
   - _self_

@@ -1,4 +1,4 @@
-# Your own recordings (schema: predictor.own_data.FilesConfig): every file of `dir` matching `patterns`,
+# Your own recordings (schema: predictor.data.own_files.FilesConfig): every file of `dir` matching `patterns`,
 # rows `frame ped x y` (meters after `homography`), windows cut by the same rule as ETH/UCY.
 defaults:
   - /schema/data/files

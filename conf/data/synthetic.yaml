@@ -1,5 +1,5 @@
 # Trajectories simulated by ORCA in the same file layout as ETH/UCY, so the pipeline runs without it
-# (schemas: predictor.data.DataConfig, predictor.synthetic.SyntheticConfig).
+# (schemas: predictor.data.eth_ucy.DataConfig, predictor.data.synthetic.SyntheticConfig).
 defaults:
   - /schema/data/synthetic
   - _self_
@@ -13,7 +13,7 @@ dt: 0.4
 frame_step: null
 min_peds: 2
 cache_dir: ${hydra:runtime.cwd}/.cache/windows
-synthetic:             # predictor.synthetic.SyntheticConfig (its other fields keep their defaults)
+synthetic:             # predictor.data.synthetic.SyntheticConfig (its other fields keep their defaults)
   scenes_per_file: 8
   humans_per_scene: 6
   circle_radius: 6.0

@@ -1,4 +1,4 @@
-# DESIGN.md's Social-LSTM (schema: predictor.model.ModelConfig); fusion: embed (paper) | weighted | none.
+# DESIGN.md's Social-LSTM (schema: predictor.model.network.ModelConfig); fusion: embed (paper) | weighted | none.
 defaults:
   - /schema/predictor/social_lstm
   - _self_

@@ -5,24 +5,26 @@ from __future__ import annotations
 
 import os
 import pickle
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 import torch
+from _rel import examples, tiny_windows
 from hypothesis import given
 from hypothesis import strategies as st
 
-from _rel import examples, tiny_windows
-from attention_rl.features import FeatureSpec
 from attention_rl import training
+from attention_rl.features import FeatureSpec
 from attention_rl.networks import ValueNetwork
 from attention_rl.rl import RLTrainer, make_logger
 from attention_rl.scorer import FORMAT_VERSION, ScorerFormatError, export_scorer, load_scorer
-from pipelines import stage1_rl
-from pipelines.config import ResumeError
-from pipelines.quickstart import compose_stage
-from predictor.model import ModelConfig
-from predictor.train import CHECKPOINT_VERSION, CheckpointError, TrainConfig, load_checkpoint, train
+from pipelines.config import ResumeError, compose_stage
+from pipelines.settings import stage1_settings
+from predictor.model.network import ModelConfig
+from predictor.training.checkpoint import CHECKPOINT_VERSION, CheckpointError, load_checkpoint
+from predictor.training.config import TrainConfig
+from predictor.training.loop import train
 
 SMALL = dict(mlp1_dims=(16, 16), mlp2_dims=(16, 8), attention_dims=(16, 1), mlp3_dims=(16, 1))
 
@@ -54,6 +56,26 @@ def corrupt_copies(raw: bytes, cut: float, flip: float) -> tuple[bytes, bytes]:
     return raw[:n], bytes(flipped)
 
 
+def assert_corrupt_refused_or_identical(load_state: Callable[[Path], dict[str, torch.Tensor]],
+                                        error: type[Exception], good: Path, bad: Path,
+                                        expected: dict[str, torch.Tensor], cut: float, flip: float) -> None:
+    """A truncated copy of ``good`` (written to ``bad``) is refused with a message naming the file;
+    a copy with one byte flipped is refused too, or (the flip hit padding) loads to exactly ``expected``."""
+    truncated, flipped = corrupt_copies(good.read_bytes(), cut, flip)
+    bad.write_bytes(truncated)
+    with pytest.raises(error) as info:
+        load_state(bad)
+    assert str(bad) in str(info.value)
+    bad.write_bytes(flipped)
+    try:
+        loaded = load_state(bad)
+    except error as refused:
+        assert str(bad) in str(refused)
+    else:
+        for key, value in expected.items():
+            assert torch.equal(loaded[key], value), key
+
+
 # ----------------------------------------------------------------------------------------------
 # the scorer
 # ----------------------------------------------------------------------------------------------
@@ -70,20 +92,8 @@ def scorer_file(tmp_path_factory):
 @given(cut=st.floats(0, 1, exclude_max=True), flip=st.floats(0, 1, exclude_max=True))
 def test_truncated_or_flipped_scorer_is_refused_or_identical(scorer_file, scratch, cut, flip):
     path, net = scorer_file
-    truncated, flipped = corrupt_copies(path.read_bytes(), cut, flip)
-    bad = scratch("scorer.pt")
-    bad.write_bytes(truncated)
-    with pytest.raises(ScorerFormatError) as info:
-        load_scorer(bad)
-    assert str(bad) in str(info.value)
-    bad.write_bytes(flipped)
-    try:
-        loaded = load_scorer(bad)
-    except ScorerFormatError as error:
-        assert str(bad) in str(error)
-    else:  # the flip hit padding: then the weights must be exactly the exported ones
-        for key, value in net.scorer.state_dict().items():
-            assert torch.equal(loaded.scorer.state_dict()[key], value), key
+    assert_corrupt_refused_or_identical(lambda p: load_scorer(p).scorer.state_dict(), ScorerFormatError,
+                                        path, scratch("scorer.pt"), net.scorer.state_dict(), cut, flip)
 
 
 def test_scorer_with_another_format_version(scorer_file, tmp_path):
@@ -150,20 +160,8 @@ def stage2_run(tmp_path_factory):
 def test_truncated_or_flipped_checkpoint_is_refused_or_identical(stage2_run, scratch, cut, flip):
     good = stage2_run / "checkpoints" / "last.pt"
     model, _ = load_checkpoint(good)
-    truncated, flipped = corrupt_copies(good.read_bytes(), cut, flip)
-    bad = scratch("last.pt")
-    bad.write_bytes(truncated)
-    with pytest.raises(CheckpointError) as info:
-        load_checkpoint(bad)
-    assert str(bad) in str(info.value)
-    bad.write_bytes(flipped)
-    try:
-        loaded, _ = load_checkpoint(bad)
-    except CheckpointError as error:
-        assert str(bad) in str(error)
-    else:
-        for key, value in model.state_dict().items():
-            assert torch.equal(loaded.state_dict()[key], value), key
+    assert_corrupt_refused_or_identical(lambda p: load_checkpoint(p)[0].state_dict(), CheckpointError,
+                                        good, scratch("last.pt"), model.state_dict(), cut, flip)
 
 
 def test_resume_from_a_truncated_checkpoint_names_it(stage2_run, tmp_path):
@@ -219,7 +217,7 @@ STAGE1_TINY = ["preset=quick", "env.human_num=2", "env.max_humans=3", "env.time_
 
 
 def tiny_settings(*overrides: str):
-    return stage1_rl.settings_from_config(compose_stage("stage1", STAGE1_TINY + list(overrides)))
+    return stage1_settings(compose_stage("stage1", STAGE1_TINY + list(overrides)))
 
 
 def run_rl_phase(settings, run_dir: Path, net=None):

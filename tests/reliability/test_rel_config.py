@@ -1,4 +1,4 @@
-"""Bad configs are refused before any work starts, by pipelines' settings_from_config, naming the key.
+"""Bad configs are refused before any work starts, by pipelines.settings (stage1_settings, stage2_settings), naming the key.
 
 Configs are composed in-process with Hydra's compose API (exactly the tree ``python -m pipelines.<stage>
 <overrides>`` builds), so each case costs milliseconds; one subprocess per stage checks the command
@@ -14,18 +14,17 @@ from pathlib import Path
 
 import pytest
 
-from pipelines.quickstart import compose_stage
-from pipelines import stage1_rl, stage2_predict
-from pipelines.config import ConfigError
+from pipelines.config import ConfigError, compose_stage
+from pipelines.settings import stage1_settings, stage2_settings
 
 REPO = Path(__file__).resolve().parents[2]
 S2 = ["preset=quick", "predictor.fusion=none"]  # no scorer file needed
 S1 = ["preset=quick"]
 
 
-def refused(module, name: str, overrides: list[str], *words: str) -> str:
+def refused(settings, name: str, overrides: list[str], *words: str) -> str:
     with pytest.raises(ConfigError) as info:
-        module.settings_from_config(compose_stage(name, overrides))
+        settings(compose_stage(name, overrides))
     message = str(info.value)
     for word in words:
         assert word in message, f"{word!r} not in {message!r}"
@@ -33,9 +32,9 @@ def refused(module, name: str, overrides: list[str], *words: str) -> str:
 
 
 def test_quick_presets_are_accepted():
-    stage1_rl.settings_from_config(compose_stage("stage1", S1))
-    stage2_predict.settings_from_config(compose_stage("stage2", S2))
-    stage2_predict.settings_from_config(compose_stage("stage2", S2 + ["data=synthetic"]))
+    stage1_settings(compose_stage("stage1", S1))
+    stage2_settings(compose_stage("stage2", S2))
+    stage2_settings(compose_stage("stage2", S2 + ["data=synthetic"]))
 
 
 @pytest.mark.parametrize("overrides, words", [
@@ -67,21 +66,21 @@ def test_quick_presets_are_accepted():
     (["seed=-1"], ["seed", "-1"]),
 ])
 def test_stage2_refuses(overrides, words):
-    refused(stage2_predict, "stage2", S2 + overrides, *words)
+    refused(stage2_settings, "stage2", S2 + overrides, *words)
 
 
 def test_stage2_refuses_a_data_root_without_the_eth_ucy_folders(tmp_path):
     (tmp_path / "train").mkdir()
-    refused(stage2_predict, "stage2", S2 + [f"data.root={tmp_path}"], "data.root", "lacks the folders", "all_data")
+    refused(stage2_settings, "stage2", S2 + [f"data.root={tmp_path}"], "data.root", "lacks the folders", "all_data")
 
 
 def test_stage2_refuses_a_bad_data_root_from_the_environment(tmp_path, monkeypatch):
     monkeypatch.setenv("ETH_UCY_ROOT", str(tmp_path / "gone"))
-    refused(stage2_predict, "stage2", S2, "data.root", "ETH_UCY_ROOT", "gone")
+    refused(stage2_settings, "stage2", S2, "data.root", "ETH_UCY_ROOT", "gone")
 
 
 def test_stage2_refuses_a_missing_scorer_file(tmp_path):
-    refused(stage2_predict, "stage2", ["preset=quick", f"scorer.path={tmp_path}/none.pt"], "scorer.path", "none.pt")
+    refused(stage2_settings, "stage2", ["preset=quick", f"scorer.path={tmp_path}/none.pt"], "scorer.path", "none.pt")
 
 
 @pytest.mark.parametrize("overrides, words", [
@@ -124,7 +123,7 @@ def test_stage2_refuses_a_missing_scorer_file(tmp_path):
     (["seed=-1"], ["seed"]),
 ])
 def test_stage1_refuses(overrides, words):
-    refused(stage1_rl, "stage1", S1 + overrides, *words)
+    refused(stage1_settings, "stage1", S1 + overrides, *words)
 
 
 @pytest.mark.slow  # real command lines in subprocesses

@@ -9,15 +9,17 @@ of a valid file the way users meet them; nothing but ``DataFileError`` may escap
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
+from _rel import examples
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from _rel import examples
-from predictor.data import DataConfig, DataFileError, load_files, read_trajectory_file
+from predictor.data.eth_ucy import DataConfig, DataFileError, load_files, read_trajectory_file
 
 SEQ_LEN = 20  # obs_len 8 + pred_len 12, the protocol's window
 
@@ -106,6 +108,27 @@ def write(scratch, text: str | bytes):
     return path
 
 
+COLUMNS = ("frame", "ped", "x", "y")
+
+
+def put(fields: list[str], column: int, value: str) -> list[str]:
+    """The row's fields with ``value`` in place of ``column``."""
+    return fields[:column] + [value] + fields[column + 1:]
+
+
+def refused_row_edit(scratch, rec: Recording, data, edit: Callable[[list[str]], list[str]]
+                     ) -> tuple[DataFileError, Path, int]:
+    """Load ``rec`` with ``edit`` applied to the fields of one drawn row, which must be refused:
+    the DataFileError, the file and the (1-based) row, for the test to check what the message names."""
+    lines = rec.lines()
+    i = data.draw(st.integers(0, len(lines) - 1))
+    lines[i] = "\t".join(edit(lines[i].split("\t")))
+    path = write(scratch, "\n".join(lines) + "\n")
+    with pytest.raises(DataFileError) as info:
+        load(path)
+    return info.value, path, i + 1
+
+
 # ----------------------------------------------------------------------------------------------
 # valid files and harmless variations give exactly the oracle's windows
 # ----------------------------------------------------------------------------------------------
@@ -150,16 +173,10 @@ def test_a_file_of_one_pedestrian(scratch, rec):
 @examples(30)
 @given(rec=recordings(), data=st.data())
 def test_wrong_number_of_columns(scratch, rec, data):
-    lines = rec.lines()
-    i = data.draw(st.integers(0, len(lines) - 1))
-    fields = lines[i].split("\t")
     keep = data.draw(st.sampled_from([1, 2, 3, 5, 6]))
-    fields = fields[:keep] if keep < 4 else fields + ["0.5"] * (keep - 4)
-    lines[i] = "\t".join(fields)
-    path = write(scratch, "\n".join(lines) + "\n")
-    with pytest.raises(DataFileError) as info:
-        load(path)
-    assert_names(info.value, path, i + 1, "expected 4 columns", f"found {keep}")
+    error, path, row = refused_row_edit(
+        scratch, rec, data, lambda fields: fields[:keep] if keep < 4 else fields + ["0.5"] * (keep - 4))
+    assert_names(error, path, row, "expected 4 columns", f"found {keep}")
 
 
 JUNK = st.one_of(
@@ -174,17 +191,10 @@ JUNK = st.one_of(
 @examples(40)
 @given(rec=recordings(), data=st.data(), junk=JUNK)
 def test_text_in_a_numeric_column(scratch, rec, data, junk):
-    lines = rec.lines()
-    i = data.draw(st.integers(0, len(lines) - 1))
     column = data.draw(st.integers(0, 3))
-    fields = lines[i].split("\t")
-    fields[column] = junk
-    lines[i] = "\t".join(fields)
-    path = write(scratch, "\n".join(lines) + "\n")
-    with pytest.raises(DataFileError) as info:
-        load(path)
-    assert_names(info.value, path, i + 1, ("frame", "ped", "x", "y")[column])
-    assert re.search(r"non-numeric|not an integer|too large", str(info.value)), str(info.value)
+    error, path, row = refused_row_edit(scratch, rec, data, lambda fields: put(fields, column, junk))
+    assert_names(error, path, row, COLUMNS[column])
+    assert re.search(r"non-numeric|not an integer|too large", str(error)), str(error)
 
 
 @examples(30)
@@ -192,16 +202,9 @@ def test_text_in_a_numeric_column(scratch, rec, data, junk):
        bad=st.sampled_from(["nan", "NaN", "-nan", "inf", "-inf", "+inf", "Infinity", "-Infinity", "1e400",
                             "-1e999"]))
 def test_nan_and_inf(scratch, rec, data, bad):
-    lines = rec.lines()
-    i = data.draw(st.integers(0, len(lines) - 1))
     column = data.draw(st.integers(0, 3))
-    fields = lines[i].split("\t")
-    fields[column] = bad
-    lines[i] = "\t".join(fields)
-    path = write(scratch, "\n".join(lines) + "\n")
-    with pytest.raises(DataFileError) as info:
-        load(path)
-    assert_names(info.value, path, i + 1, "non-finite", ("frame", "ped", "x", "y")[column])
+    error, path, row = refused_row_edit(scratch, rec, data, lambda fields: put(fields, column, bad))
+    assert_names(error, path, row, "non-finite", COLUMNS[column])
 
 
 @examples(30)

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _rel import examples
 from hypothesis import given
 from hypothesis import strategies as st
 
-from _rel import examples
 from crowdenv.env import CrowdEnv
 
 N_ACTIONS = 81

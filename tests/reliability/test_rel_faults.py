@@ -16,18 +16,20 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import torch
+from _rel import examples, tiny_windows
 from hypothesis import given
 from hypothesis import strategies as st
 
-import predictor.train as train_mod
-from _rel import examples, tiny_windows
+import predictor.training.loop as train_mod
+from attention_rl.artifacts import atomic_torch_save
 from attention_rl.features import FeatureSpec
 from attention_rl.networks import ValueNetwork
-from attention_rl.artifacts import atomic_torch_save
 from attention_rl.rl import RLTrainer
 from attention_rl.scorer import export_scorer, load_scorer
-from predictor.model import ModelConfig, PairIndex, SocialLSTM, gaussian_from_raw
-from predictor.train import TrainConfig, TrainingDivergedError, load_checkpoint, train
+from predictor.model.network import ModelConfig, PairIndex, SocialLSTM, gaussian_from_raw
+from predictor.training.checkpoint import load_checkpoint
+from predictor.training.config import TrainConfig
+from predictor.training.loop import TrainingDivergedError, train
 
 SMALL = dict(mlp1_dims=(16, 16), mlp2_dims=(16, 8), attention_dims=(16, 1), mlp3_dims=(16, 1))
 TINY_MODEL = ModelConfig(fusion="none", embedding_dim=4, hidden_dim=8)
@@ -93,10 +95,10 @@ def test_rl_checkpoint_failing_mid_write_keeps_the_previous_one(tmp_path, monkey
     """The RL loop's checkpoint write fails half-way (resumed run, episode 2): rl.pt stays episode 1's."""
     from attention_rl import training
     from attention_rl.rl import make_logger
-    from pipelines import stage1_rl
+    from pipelines.settings import stage1_settings
 
     def run(*overrides):
-        settings = stage1_rl.settings_from_config(compose("stage1", [
+        settings = stage1_settings(compose("stage1", [
             "preset=quick", "env.human_num=2", "env.max_humans=3", "env.time_limit=3.0", "algo.rl.capacity=400",
             "algo.rl.batch_size=8", "algo.rl.batches_per_episode=1", "eval.val_episodes=1", *overrides]))
         torch.manual_seed(0)
@@ -248,9 +250,9 @@ def test_stage1_rl_divergence_stops_before_the_checkpoint(tmp_path, monkeypatch,
     rl.pt keeps the last good episode."""
     from attention_rl import training
     from attention_rl.rl import RLDivergedError, make_logger
-    from pipelines import stage1_rl
+    from pipelines.settings import stage1_settings
 
-    settings = stage1_rl.settings_from_config(compose("stage1", [
+    settings = stage1_settings(compose("stage1", [
         "preset=quick", "env.human_num=2", "env.max_humans=3", "env.time_limit=3.0", "algo.rl.episodes=4",
         "algo.rl.capacity=400", "algo.rl.batch_size=8", "algo.rl.batches_per_episode=1",
         "algo.rl.checkpoint_every_episodes=1", "eval.every_episodes=100", "eval.val_episodes=1"]))

@@ -25,14 +25,14 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import torch
-
 from _rel import PipelineRun
+
 from attention_rl.features import FeatureSpec
 from attention_rl.networks import ValueNetwork
 from attention_rl.scorer import export_scorer, load_scorer
-from pipelines import stage2_predict
-from pipelines.quickstart import compose_stage
-from predictor.synthetic import make_synthetic_dataset
+from pipelines.config import compose_stage
+from pipelines.settings import stage2_settings
+from predictor.data.synthetic import make_synthetic_dataset
 
 # every test here shares one fixture that runs, kills and resumes both stages in subprocesses (~1 min)
 pytestmark = pytest.mark.slow
@@ -64,7 +64,7 @@ def runs(tmp_path_factory):
     torch.manual_seed(0)  # a small random scorer: stage 2 runs the attention path without stage 1's output
     export_scorer(ValueNetwork(FeatureSpec(), **SMALL, mlp3_dims=(16, 1)), root / "scorer.pt", {"kind": "test"})
     s2 = stage2_overrides(root)
-    settings = stage2_predict.settings_from_config(compose_stage("stage2", s2))
+    settings = stage2_settings(compose_stage("stage2", s2))
     make_synthetic_dataset(settings.data.root, settings.synthetic)  # once, before the parallel runs
 
     def run(module, overrides, name, seed):
@@ -162,7 +162,7 @@ def test_stage1_killed_run_resumes_to_the_full_episode_count(runs):
 def test_report_tables_the_real_stage1_runs(runs, tmp_path):
     """The report reads what stage 1 really writes: three runs of one setting and schedule (seed 0 twice,
     seed 1 once), the trained policy and the demonstrator, and the validation curves."""
-    from pipelines.report_stage1 import make_stage1_report
+    from attention_rl.report import make_stage1_report
 
     root = runs["runs"]["s1_ref"].parent
     markdown, written = make_stage1_report(root, tmp_path)

@@ -104,9 +104,8 @@ def plot_trajectories(model: Any, test_set: Any, scorer: Any, count: int, out_di
     import matplotlib.pyplot as plt
     import torch
 
-    from predictor.batching import make_batch
-
-    from predictor.rollout import rollout
+    from predictor.model.batching import make_batch
+    from predictor.model.rollout import rollout
 
     sizes = np.diff(test_set.window_start)
     chosen = np.argsort(-sizes, kind="stable")[: max(0, count)]

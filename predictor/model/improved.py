@@ -34,8 +34,23 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from attention_rl.features import FeatureSpec, Features, frame_axes, last_headings, next_headings
-from predictor.model import Gaussian2D, PairIndex, SocialLSTM, gaussian_from_raw, grid_cells_from_offsets
+from attention_rl.features import Features, FeatureSpec, frame_axes, last_headings, next_headings
+from predictor.model.network import (
+    Gaussian2D,
+    PairIndex,
+    SocialLSTM,
+    gaussian_from_raw,
+    grid_cells_from_offsets,
+)
+from predictor.model.scene import (
+    from_padded,
+    present_mask,
+    row_frame,
+    scene_frames,
+    scorer_features,
+    scorer_weights,
+    to_padded,
+)
 
 FRAME_SPEED_EPS = FeatureSpec.speed_eps  # the frame rule's "not moving" speed (m/s), as the pair features'
 GRID_SNAP = 1e-4  # metres: offsets are rounded to this before the social grid's floor (see _step)
@@ -93,8 +108,6 @@ def sample_noise(cov: Tensor, generator: torch.Generator | None) -> Tensor:
 def _nearest_neighbour_vectors(points: Tensor, pairs: PairIndex) -> tuple[Tensor, Tensor]:
     """Vector (N, 2) from each row to its nearest other pedestrian of the window at ``points`` (N, 2), and
     whether there is one (N,) (a lone or exactly co-located pedestrian has none)."""
-    from predictor.scene import from_padded, present_mask, to_padded
-
     pad = to_padded(points, pairs)  # (W, P, 2)
     pres = present_mask(pairs)
     diff = pad[:, None, :, :] - pad[:, :, None, :]  # [w, i, j] = p_j - p_i
@@ -194,9 +207,6 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
     Differentiable (the caller picks grad mode and train/eval mode); frames ``positions[:, obs_len:]``
     are never read. Scorer inputs come from observed and fed-back positions only, without gradient.
     ``reflect_average`` overrides the model's setting (training may run one copy on reflected scenes)."""
-    from predictor.scene import (from_padded, present_mask, row_frame, scene_frames, scorer_features,
-                                 scorer_weights, to_padded)
-
     cfg = model.config
     if positions.ndim != 3 or positions.shape[1] < obs_len or positions.shape[0] != pairs.n_peds:
         raise ValueError(f"positions must be ({pairs.n_peds}, >= {obs_len}, 2), got {tuple(positions.shape)}")

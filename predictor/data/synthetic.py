@@ -4,7 +4,7 @@ Each recording stem of ETH/UCY (biwi_eth, ..., crowds_zara03) becomes one file o
 circle-crossing / square-crossing scenes, sampled every ``frame_dt`` = 0.4 s with frame ids
 ``frame_step`` = 10 apart, written as ``all_data/<stem>.txt`` and split by scene (not in the middle
 of a track) into ``train/<stem>_train.txt`` and ``val/<stem>_val.txt``; so the folds of
-:mod:`predictor.data` work unchanged (``DataConfig(root=<folder>)``).
+:mod:`predictor.data.eth_ucy` work unchanged (``DataConfig(root=<folder>)``).
 
 DESIGN.md keeps ``predictor`` free of ``crowdenv`` imports: the ORCA solver is imported lazily
 inside :func:`orca_step_function`, only when a synthetic folder is generated without an explicit
@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from predictor.data import RECORDINGS
+from predictor.data.eth_ucy import RECORDINGS
 
 # (positions, velocities, preferred velocities (B,N,2), radii, max speeds (B,N), active (B,N)) -> (B,N,2)
 VelocityFn = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]

@@ -1,7 +1,7 @@
 """Predict with a trained stage 2 model on your own trajectories (DataFrame or file).
 
 ```python
-from predictor.api import Predictor
+from predictor.use.api import Predictor
 predictor = Predictor.load("outputs/stage2/<run>/checkpoints/best.pt")   # scorer_path=None: the shipped one
 table = predictor.predict(df)            # df: columns frame, ped, x, y (meters, one frame every 0.4 s)
 table = predictor.predict_file("scene.txt")
@@ -14,7 +14,7 @@ frames is needed.
 
 Output columns ``frame, ped, step, x, y, sigma_x, sigma_y, rho``: ``frame`` is the last observed frame
 (where the prediction starts), ``step`` k = 1..pred_len is k * dt seconds later, (x, y) is the
-deterministic rollout (the Gaussian's mean fed back, :func:`predictor.rollout.rollout`), and sigma_x,
+deterministic rollout (the Gaussian's mean fed back, :func:`predictor.model.rollout.rollout`), and sigma_x,
 sigma_y, rho are the model's bivariate Gaussian for the displacement into that step given the mean
 rollout so far: the one-step, conditional spread (it does not accumulate over the steps). Attention
 (``PredictionResult.attention``: ``frame, ped, neighbor, weight``) is the frozen scorer's weight that
@@ -33,22 +33,22 @@ import numpy as np
 import pandas as pd
 import torch
 
-from attention_rl.scorer import FrozenScorer, load_scorer
-from predictor.model import Gaussian2D, PairIndex, SocialLSTM
-from predictor.own_data import FilesConfig, Scenes, observed_scenes, prepare_table, read_file
-from predictor.attention_cache import scorer_fingerprint
-from predictor.rollout import RolloutResult, rollout
-from predictor.train import load_checkpoint
+from attention_rl.scorer import SHIPPED_SCORER, FrozenScorer, load_scorer
+from predictor.data.own_files import FilesConfig, Scenes, observed_scenes, prepare_table, read_file
+from predictor.model.network import Gaussian2D, PairIndex, RolloutResult, SocialLSTM
+from predictor.model.rollout import rollout
+from predictor.training.attention_cache import scorer_fingerprint
+from predictor.training.checkpoint import load_checkpoint
 
 logger = logging.getLogger(__name__)
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_CHECKPOINT = REPO_ROOT / "predictor" / "assets" / "all_scenes.pt"
-DEFAULT_SCORER = REPO_ROOT / "attention_rl" / "assets" / "scorer.pt"
+DEFAULT_SCORER = SHIPPED_SCORER
 PREDICTION_COLUMNS = ("frame", "ped", "step", "x", "y", "sigma_x", "sigma_y", "rho")
 ATTENTION_COLUMNS = ("frame", "ped", "neighbor", "weight")
 BATCH_SCENES = 256  # scenes per rollout call (memory bound in sliding mode)
-MAX_PAIRS = 400_000  # padded (target, neighbour) slots per rollout call, as predictor.train's evaluation
+MAX_PAIRS = 400_000  # padded (target, neighbour) slots per rollout call, as predictor.training.loop's evaluation
 SHORT_TRACKS_LOGGED = 20  # the log names this many too-short tracks; the report lists them all
 
 
@@ -177,7 +177,7 @@ class PredictionResult:
     def plot(self, path: str | os.PathLike, frame: int | None = None) -> Path:
         """The scene ending at ``frame`` (default: the last one): observed tracks, predicted means with
         1-sigma ellipses of each step's Gaussian, attention at the last observed frame as line width."""
-        from predictor.plotting import plot_scene
+        from predictor.use.plotting import plot_scene
 
         return plot_scene(self, Path(path), frame)
 

@@ -16,7 +16,7 @@ order (each step optional, each one counted in the file's report):
    never extrapolated: a track that contains no grid time is dropped and counted. Resampled frame ids
    are ``first frame id + k * resample_dt / frame_dt`` when that ratio is a whole number, else ``k``.
 
-After that the windows (evaluation) follow ``predictor.data``'s rule exactly, and scenes (prediction)
+After that the windows (evaluation) follow ``predictor.data.eth_ucy``'s rule exactly, and scenes (prediction)
 are the pedestrians present over the same ``obs_len`` frames ending at one frame.
 """
 from __future__ import annotations
@@ -32,8 +32,14 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from predictor.data import (DataConfig, DataFileError, WindowSet, _separator, read_trajectory_file,
-                            windows_from_tables)
+from predictor.data.eth_ucy import (
+    DataConfig,
+    DataFileError,
+    WindowSet,
+    _separator,
+    read_trajectory_file,
+    windows_from_tables,
+)
 
 logger = logging.getLogger(__name__)
 

@@ -2,11 +2,11 @@
 
 The TrajNet challenge ships test files as ``frame ped x y`` rows in which the positions to predict are
 written ``?`` (typically 8 known rows of a pedestrian, then 12 rows of ``?``). :func:`fill_unknown` reads
-such a file with :func:`predictor.data.read_trajectory_file` (``unknown="?"``: every check of a data
+such a file with :func:`predictor.data.eth_ucy.read_trajectory_file` (``unknown="?"``: every check of a data
 file applies to the ``?`` rows too) and predicts each pedestrian's ``?`` rows:
 
 * from the ``obs_len`` known frames ending at its last known frame ``t_end``, with everyone known in
-  all of those frames as neighbours (the scene rule of :meth:`predictor.api.Predictor.predict`); the row
+  all of those frames as neighbours (the scene rule of :meth:`predictor.use.api.Predictor.predict`); the row
   at frame ``t_end + k * step`` gets step ``k`` of the deterministic rollout. One model call per distinct
   ``t_end`` (its scene is the same for every target that ends there).
 * a pedestrian with fewer than ``obs_len`` consecutive known frames before its ``?`` rows is an error,
@@ -29,10 +29,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from predictor.data import DataFileError, read_trajectory_file
+from predictor.data.eth_ucy import DataFileError, read_trajectory_file
 
-if TYPE_CHECKING:  # predictor.api imports torch; this module's readers and writer do not need it
-    from predictor.api import Predictor
+if TYPE_CHECKING:  # predictor.use.api imports torch; this module's readers and writer do not need it
+    from predictor.use.api import Predictor
 
 logger = logging.getLogger(__name__)
 

@@ -1,7 +1,7 @@
 """Turn a finished stage 2 run into a light, shippable model (``predictor/assets/<name>.pt``).
 
 A training checkpoint also carries the optimizer, scheduler and RNG state that only resuming needs
-(about half its size). The exported file keeps what ``predictor.train.load_checkpoint`` and the
+(about half its size). The exported file keeps what ``predictor.training.checkpoint.load_checkpoint`` and the
 scorer fingerprint check read, and sits beside the run's ``metrics.json`` and Hydra config, so that
 each shipped model says how it was made and what it scores.
 """
@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from attention_rl.artifacts import atomic_torch_save
-from predictor.train import load_checkpoint
+from predictor.training.checkpoint import load_checkpoint
 
 # Fields of a training checkpoint that a shipped model keeps; the rest only serves resume=true.
 KEPT_FIELDS = ("format_version", "model_config", "train_config", "model", "epoch", "history", "best_val_ade",
@@ -53,7 +53,7 @@ def export_model(run_dir: str | os.PathLike, out_dir: str | os.PathLike, name: s
                   line[2:].strip() for line in overrides.splitlines() if line.startswith("- ")) + "\n")
     fingerprint = checkpoint.get("scorer_fingerprint")
     if fingerprint is not None:  # scorer.path=null above meant the default scorer of the day: name it
-        from predictor.api import REPO_ROOT, shipped_scorer
+        from predictor.use.api import REPO_ROOT, shipped_scorer
         scorer_file = shipped_scorer(fingerprint)
         shown = scorer_file.relative_to(REPO_ROOT) if scorer_file.is_relative_to(REPO_ROOT) else scorer_file
         header += f"# scorer fingerprint {fingerprint} (shipped as {shown} when exported)\n"

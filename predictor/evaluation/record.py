@@ -7,7 +7,7 @@ neighbours are worth (DESIGN.md, "Evaluation protocol"):
   its own window: no social tensor, no attention). Equal to ``ade``/``fde`` means the social path carries
   nothing the model uses.
 * ``col_pred``: TrajNet++'s Col-I, the share of predicted trajectories that collide with another predicted
-  trajectory of their window (:func:`predictor.metrics.collision_rate`), with ``col_pred_alone`` for the
+  trajectory of their window (:func:`predictor.evaluation.metrics.collision_rate`), with ``col_pred_alone`` for the
   alone predictions, and the same rate for constant velocity, linear and the ground truth on the very
   same windows.
 """
@@ -18,8 +18,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from predictor import baselines, metrics
-from predictor.data import WindowSet
+from predictor.data.eth_ucy import WindowSet
+from predictor.evaluation import baselines, metrics
+from predictor.model.rollout import predict
 
 BASELINES: dict[str, Callable[[np.ndarray, int], np.ndarray]] = {
     "constant_velocity": baselines.constant_velocity, "linear": baselines.linear_fit}
@@ -53,8 +54,6 @@ def ground_truth_collisions(test_set: WindowSet) -> float:
 def model_metrics(model: Any, test_set: WindowSet, scorer: Any = None, n_samples: int = 20, seed: int = 0,
                   batch_windows: int = 256, max_pairs: int = 400_000, device: str = "cpu") -> dict[str, Any]:
     """The model's figures on ``test_set``: ADE/FDE, best-of-N, per file, alone, Col-I, counts."""
-    from predictor.train import predict
-
     truth = np.asarray(test_set.future(), dtype=np.float64)
     files = test_set.traj_file_stem
     det, samples = predict(model, test_set, scorer, batch_windows, max_pairs, n_samples, seed, device)

@@ -1,9 +1,9 @@
 """Turn stage 1 runs (e.g. ``python -m pipelines.stage1_rl -m seed=0,1,2 env.ego_visible=true,false``) into
 the test table of the crowd-navigation literature: one row per setting and policy, mean ± std over seeds.
 
-Every ``stage1_metrics.json`` below a directory is one run; its ``test`` block holds the trained policy
-and the ORCA demonstrator evaluated on the same test episodes. ``pipelines.report`` calls this module
-for any such file it finds, beside the stage 2 tables.
+Every ``stage1_metrics.json`` below a directory is one run (:func:`attention_rl.outputs.test_and_export`
+writes it); its ``test`` block holds the trained policy and the ORCA demonstrator evaluated on the same
+test episodes. ``pipelines.report`` calls this module for any such file it finds, beside the stage 2 tables.
 """
 
 from __future__ import annotations
@@ -15,8 +15,6 @@ from typing import Any
 
 import pandas as pd
 
-from pipelines.config import UserError
-
 REQUIRED_KEYS = ("algo", "seed", "ego_visible", "scenario", "human_num", "test")
 SETTING_KEYS = ("scenario", "human_num", "ego_visible", "schedule")
 TEST_METRICS = ("success_rate", "collision_rate", "timeout_rate", "mean_time_to_goal", "mean_discounted_reward",
@@ -26,8 +24,9 @@ HEADERS = {"success_rate": "success", "collision_rate": "collision", "timeout_ra
            "discomfort_frequency": "discomfort"}
 
 
-class Stage1ReportError(UserError):
-    """A stage1_metrics.json that cannot be used, named by its path."""
+class Stage1ReportError(ValueError):
+    """A stage1_metrics.json that cannot be used, named by its path (a user's error: the entry points
+    report its message and exit non-zero, with no traceback)."""
 
 
 def find_stage1_runs(sweep_dir: Path) -> list[Path]:

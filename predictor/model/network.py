@@ -1,4 +1,6 @@
-"""Stage 2 model: a Social-LSTM (Alahi et al. 2016) whose LSTM input also carries attention scores.
+"""The stage 2 network: a Social-LSTM (Alahi et al. 2016) whose LSTM input also carries attention scores.
+
+Each recipe's rollout and loss are its own modules (:mod:`predictor.model.paper`, :mod:`predictor.model.improved`).
 
 Conventions (see DESIGN.md, "Stage 2 model"):
 
@@ -13,7 +15,9 @@ Conventions (see DESIGN.md, "Stage 2 model"):
   window, so nothing is pooled across windows. Pooling is an ``index_add`` over the pairs
   that fall into the target's grid this step; there is no loop over pedestrians.
 * **Social grid.** ``grid_size x grid_size`` cells covering a square of side
-  ``neighborhood_size`` metres centred on the target, in the world frame. Neighbour j at
+  ``neighborhood_size`` metres centred on the target, in the world frame (``frame=world``, the `paper`
+  recipe) or in the target's own frame (``frame=local``, the `improved` recipe: :mod:`predictor.model.improved`
+  passes the offsets already rotated). Neighbour j at
   offset d = x_j - x_i is in cell ``ix = floor(d_x / cell + G/2)`` (same for y), cells outside
   ``[0, G)`` are ignored, flat cell index ``iy * G + ix``; the pooled tensor is flattened cell-major
   (``cell * D + feature``). Default 4 m / 4 cells = 1 m cells, the scale of CrowdNav's map.
@@ -27,7 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
@@ -35,13 +39,31 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from attention_rl.features import Features
+
 FUSIONS = ("embed", "weighted", "none")
 FRAMES = ("world", "local")
 SAMPLINGS = ("step", "trajectory")
 
 
+class PlainDict:
+    """``to_dict`` / ``from_dict`` of a settings dataclass: checkpoints store their settings as plain dicts
+    (``torch.load(weights_only=True)`` reads nothing else), and an unknown field is refused, not dropped."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)  # type: ignore[call-overload]
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Any:
+        names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"{cls.__name__}: unknown fields {sorted(unknown)}")
+        return cls(**d)
+
+
 @dataclass
-class ModelConfig:
+class ModelConfig(PlainDict):
     """Paper's sizes as defaults; the schema of conf/predictor/social_lstm.yaml (pipelines.schema)."""
 
     fusion: str = "embed"  # embed | weighted | none
@@ -98,7 +120,7 @@ class ModelConfig:
 
     @property
     def stepwise_frames(self) -> bool:
-        """True for the `improved` model, which runs through :mod:`predictor.equivariant`'s rollout
+        """True for the `improved` model, which runs through :mod:`predictor.model.improved`'s rollout
         (training and test alike); False for the paper's model (``forward`` + :func:`rollout.rollout`)."""
         return self.frame == "local" or self.cv_residual
 
@@ -106,16 +128,6 @@ class ModelConfig:
     def cell_size(self) -> float:
         return self.neighborhood_size / self.grid_size
 
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "ModelConfig":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"ModelConfig: unknown fields {sorted(unknown)}")
-        return cls(**d)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -128,7 +140,7 @@ class PairIndex:
 
     Pedestrian rows are window-contiguous: window w owns rows ``[offsets[w], offsets[w+1])``.
     Pairs are ordered by window, then target i, then neighbour j (the canonical order that the
-    attention cache in :mod:`predictor.attention_cache` also uses). ``slot`` places each row in a
+    attention cache in :mod:`predictor.training.attention_cache` also uses). ``slot`` places each row in a
     (W, P_max) padded layout (for the scorer, which works frame by frame on padded scenes).
     """
 
@@ -348,7 +360,7 @@ class SocialLSTM(nn.Module):
         """
         if self.config.stepwise_frames:
             raise ValueError("this model (predictor.frame=local or predictor.cv_residual=true) runs through "
-                             "predictor.equivariant.local_rollout, not the world-frame teacher-forced forward")
+                             "predictor.model.improved.local_rollout, not the world-frame teacher-forced forward")
         N, T, _ = positions.shape
         if T < 2:
             raise ValueError(f"forward needs >= 2 frames, got positions of shape {tuple(positions.shape)}")
@@ -373,15 +385,16 @@ class SocialLSTM(nn.Module):
         return gaussian_from_raw(raw, self.config)
 
 
-def displacement_targets(positions: Tensor) -> Tensor:
-    """Targets of :meth:`SocialLSTM.forward`: x_{t+1} - x_t for t = 0..T-2, (N, T-1, 2)."""
-    return positions[:, 1:] - positions[:, :-1]
+@dataclass
+class RolloutResult:
+    """What a rollout of the network returns (either recipe): predicted positions and everything derived from
+    observed/predicted positions on the way."""
 
-
-def sequence_nll(model: SocialLSTM, raw: Tensor, positions: Tensor, from_frame: int = 1) -> Tensor:
-    """Mean NLL over all rows and the predicted frames ``from_frame..T-1`` (target frame index)."""
-    T = positions.shape[1]
-    if not 1 <= from_frame <= T - 1:
-        raise ValueError(f"loss from_frame must be in [1, {T - 1}], got {from_frame}")
-    g = model.gaussian(raw[:, from_frame - 1:])
-    return g.nll(displacement_targets(positions)[:, from_frame - 1:]).mean()
+    predictions: Tensor  # (N, pred_len, 2) positions of frames obs_len..obs_len+pred_len-1
+    inputs: Tensor  # (N, obs_len + pred_len - 1, 2) positions fed at each step (observed, then predicted)
+    attention: Tensor | None  # (obs_len + pred_len - 1, E) weights used at each step
+    velocities: Tensor | None  # (W, steps, P_max, 2) scorer-input velocities of each step's frame
+    headings: Tensor | None  # (W, steps, P_max)
+    features: list[Features] = field(default_factory=list)  # per step, if inspect=True
+    gaussians: Gaussian2D | None = None  # (N, pred_len) world Gaussian of each step (the `improved` model)
+    covariances: Tensor | None = None  # (N, pred_len, 2, 2) their covariances, as computed (the `improved` model)

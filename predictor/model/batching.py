@@ -1,18 +1,15 @@
-"""Batches of whole windows: flattened trajectories with their pairs, grouped by size."""
+"""Batches of whole windows: flattened trajectories with their pairs (and cached scorer weights), grouped by size."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import torch
 from torch import Tensor
 
-from predictor.model import PairIndex
-
-if TYPE_CHECKING:
-    from predictor.attention_cache import WindowAttention
+from predictor.model.network import PairIndex
 
 PADDING_RATIO = 1.25  # padded scorer slots W * P_max^2 per real slot sum P_w^2 allowed in one scorer batch
 
@@ -36,7 +33,24 @@ def ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return np.repeat(starts - offsets, lengths) + np.arange(total, dtype=np.int64)
 
 
-def make_batch(windows: Any, window_ids: np.ndarray, attention: "WindowAttention | None" = None) -> Batch:
+@dataclass
+class WindowAttention:
+    """Ground-truth scorer weights of every window of a set: values (E_total, F) for frames 0..F-1,
+    pairs of window w at rows [pair_start[w], pair_start[w+1]) in PairIndex's canonical order (computed
+    by :func:`predictor.training.attention_cache.window_attention`)."""
+
+    values: Tensor  # (E_total, F) float32
+    pair_start: np.ndarray  # (W+1,) int64
+    key: str = ""
+
+    def gather(self, window_ids: np.ndarray) -> Tensor:
+        """(F, E_batch) weights of a batch of windows (in PairIndex.from_sizes order)."""
+        window_ids = np.asarray(window_ids, dtype=np.int64)
+        rows = ranges(self.pair_start[window_ids], self.pair_start[window_ids + 1] - self.pair_start[window_ids])
+        return self.values[torch.from_numpy(rows)].t().contiguous()
+
+
+def make_batch(windows: Any, window_ids: np.ndarray, attention: WindowAttention | None = None) -> Batch:
     """The given windows of a WindowSet as one batch (with their cached training weights)."""
     window_ids = np.asarray(window_ids, dtype=np.int64).reshape(-1)
     start = np.asarray(windows.window_start)
@@ -70,3 +84,11 @@ def size_sorted_batches(windows: Any, batch_windows: int, max_pairs: int | None 
     return out
 
 
+def size_bucketed_batches(windows: Any, order: np.ndarray, batch_windows: int,
+                          rng: np.random.Generator) -> list[np.ndarray]:
+    """Batches of similar-sized windows in a shuffled order: sort the shuffled ``order`` by size (stable,
+    so ties stay shuffled), cut it into batches of ``batch_windows``, shuffle the batches."""
+    sizes = np.diff(np.asarray(windows.window_start))[order]
+    by_size = order[np.argsort(sizes, kind="stable")]
+    batches = [by_size[k:k + batch_windows] for k in range(0, len(by_size), batch_windows)]
+    return [batches[i] for i in rng.permutation(len(batches))]

@@ -15,7 +15,7 @@ import torch
 from torch import Tensor
 
 from attention_rl.features import Features, finite_difference_velocities, frame_features, last_headings
-from predictor.model import PairIndex
+from predictor.model.network import PairIndex
 
 
 def to_padded(x: Tensor, pairs: PairIndex, fill: float = 0.0) -> Tensor:

@@ -55,7 +55,7 @@ SPLITS: tuple[str, ...] = ("train", "val", "test")
 ROOT_ENV_VAR = "ETH_UCY_ROOT"
 REQUIRED_SUBDIRS: tuple[str, ...] = ("all_data", "train", "val")
 # ETH/UCY ships inside the package (predictor/datasets/eth_ucy, see its SOURCE.md), md5-checked on first use.
-SHIPPED_ROOT = Path(__file__).resolve().parent / "datasets" / "eth_ucy"
+SHIPPED_ROOT = Path(__file__).resolve().parent.parent / "datasets" / "eth_ucy"
 MD5SUMS_NAME = "MD5SUMS"
 CACHE_FORMAT_VERSION = 1
 _NON_FINITE_WORDS = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"}
@@ -226,7 +226,7 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None,
     ids), ``frame_origin`` and a ``report`` of rows, blank lines and rows that were out of order.
     Any problem raises :class:`DataFileError` naming the file, the row and what is wrong.
 
-    ``unknown="?"`` (TrajNet test files, see :mod:`predictor.trajnet`): a row whose x and y are both
+    ``unknown="?"`` (TrajNet test files, see :mod:`predictor.use.trajnet`): a row whose x and y are both
     ``?`` is kept with NaN positions, and the boolean column ``known`` says which rows have positions;
     every other check applies to those rows too (ids, duplicates, frame grid and step, inferred from
     all rows). A row with only one of x, y ``?`` is an error. ``None`` (default): ``?`` is refused as

@@ -1,8 +1,10 @@
 """Training-time scorer weights on ground-truth frames, computed once and cached on disk.
 
-Training uses weights computed once on ground-truth frames 0..T-2 (:func:`window_attention`); the
-rollout computes the same quantities step by step from its own predictions (:mod:`predictor.rollout`),
-so with perfect predictions it would see exactly the training-time weights.
+The `paper` recipe trains under teacher forcing on weights computed once on ground-truth frames 0..T-2
+(:func:`window_attention`); its rollout computes the same quantities step by step from its own predictions
+(:func:`predictor.model.paper.world_rollout`), so with perfect predictions it would see exactly the
+training-time weights. The `improved` recipe needs no cache: it calls the scorer inside its own rollout, in
+training too. :func:`scorer_fingerprint` is also what a checkpoint records of its scorer.
 """
 
 from __future__ import annotations
@@ -11,38 +13,20 @@ import hashlib
 import json
 import logging
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from torch import Tensor
 
 from attention_rl.artifacts import atomic_torch_save
-from predictor.batching import make_batch, ranges, size_sorted_batches
-from predictor.scene import scene_frames, scorer_weights
+from predictor.model.batching import WindowAttention, make_batch, ranges, size_sorted_batches
+from predictor.model.scene import scene_frames, scorer_weights
 
 logger = logging.getLogger(__name__)
 
 ATTENTION_CACHE_VERSION = 1
 SCORER_PAIRS_PER_CALL = 2_000_000  # (frame, target, neighbour) rows per precompute chunk (memory bound)
-
-
-@dataclass
-class WindowAttention:
-    """Ground-truth scorer weights of every window of a set: values (E_total, F) for frames 0..F-1,
-    pairs of window w at rows [pair_start[w], pair_start[w+1]) in PairIndex's canonical order."""
-
-    values: Tensor  # (E_total, F) float32
-    pair_start: np.ndarray  # (W+1,) int64
-    key: str = ""
-
-    def gather(self, window_ids: np.ndarray) -> Tensor:
-        """(F, E_batch) weights of a batch of windows (in PairIndex.from_sizes order)."""
-        window_ids = np.asarray(window_ids, dtype=np.int64)
-        rows = ranges(self.pair_start[window_ids], self.pair_start[window_ids + 1] - self.pair_start[window_ids])
-        return self.values[torch.from_numpy(rows)].t().contiguous()
 
 
 def scorer_fingerprint(scorer: Any) -> str:

@@ -1,0 +1,51 @@
+"""A stage 1 run's outputs after training: the test episodes, the exported scorer and ``stage1_metrics.json``.
+
+:func:`test_and_export` takes what :func:`attention_rl.training.train_stage1` returns: the trained policy
+and the ORCA demonstrator play the same test episodes (seeds of the run's own ``seed``, never seen by
+validation), ``eval/summary.{csv,md}`` and ``stage1_metrics.json`` record them, and ``scorer.pt``
+(:func:`attention_rl.scorer.export_scorer`) carries the run's config and metrics as provenance.
+:mod:`attention_rl.report` tables the metrics files of many runs.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from attention_rl.evaluate import EvalConfig, eval_seeds, evaluate, orca_policy
+from attention_rl.scorer import code_revision, export_scorer
+from attention_rl.training import Stage1Result, Stage1Settings, schedule_of
+
+log = logging.getLogger("stage1")
+
+
+def test_and_export(settings: Stage1Settings, result: Stage1Result, config: Mapping[str, Any], run_dir: Path
+                    ) -> dict[str, Any]:
+    """The outputs: the test episodes (trained policy vs the ORCA demonstrator on the same seeds), the
+    metrics file and the exported scorer, whose provenance holds ``config`` (the run's resolved config,
+    plain containers) beside the metrics. Returns the metrics."""
+    gamma = settings.gamma
+    log.info("test: %d episodes for the trained policy and the ORCA demonstrator", settings.test_episodes)
+    test_cfg = EvalConfig(episodes=settings.test_episodes, seed=settings.seed, gamma=gamma)
+    summary = evaluate(result.eval_env, {settings.algo: result.policy, "orca_demonstrator": orca_policy()},
+                       eval_seeds(test_cfg), gamma, out_dir=run_dir / "eval")
+    log.info("test results:\n%s", (run_dir / "eval" / "summary.md").read_text())
+    clock = result.clock
+    metrics = {"algo": settings.algo, "seed": settings.seed, "ego_visible": settings.env.ego_visible,
+               "scenario": settings.env.scenario, "human_num": settings.env.human_num,
+               "test": {name: {k: (float(v) if isinstance(v, (int, float, np.number)) else v)
+                               for k, v in row.items()} for name, row in summary.to_dict("index").items()},
+               "imitation": result.imitation_summary,
+               # across resumes; the second figure is this process alone
+               "wall_seconds": clock.elapsed(), "wall_seconds_this_process": clock.this_process(),
+               "resumed": clock.resumed,
+               "selected_episode": result.selected_episode, "attention": result.attention,
+               "schedule": schedule_of(settings)}
+    provenance = {"config": config, "code_revision": code_revision(), "training_metrics": metrics}
+    export_scorer(result.scorer_source, run_dir / "scorer.pt", provenance)
+    (run_dir / "stage1_metrics.json").write_text(json.dumps(metrics, indent=2, default=str))
+    return metrics

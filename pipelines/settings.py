@@ -1,0 +1,126 @@
+"""Each stage's job config -> its validated settings, before any work starts (errors name the full key).
+
+Shared by the stage entry points and ``pipelines.quickstart``'s preflight, which checks both stages' overrides
+before stage 1 spends minutes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from attention_rl.features import FeatureSpec, check_nearest_k
+from attention_rl.imitation import ImitationConfig
+from attention_rl.rl import RLConfig
+from attention_rl.sb3_dqn import DQNConfig
+from attention_rl.scorer import SCORER_KINDS
+from attention_rl.training import Stage1Settings
+from crowdenv.env import EnvConfig
+from pipelines.config import ConfigError, build, require_int, require_positive
+from predictor.data.eth_ucy import DataConfig, resolve_data_root
+from predictor.data.synthetic import SyntheticConfig
+from predictor.model.network import ModelConfig
+from predictor.stage import DEFAULT_SCORER, Stage2Settings
+from predictor.training.config import TrainConfig
+
+PREDICTORS = ("social_lstm", "constant_velocity", "linear")
+
+
+def stage1_settings(cfg: DictConfig) -> Stage1Settings:
+    """Stage 1's job config (``python -m pipelines.stage1_rl``) as typed settings; every error names its key."""
+    seed = cfg.seed
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ConfigError(f"seed must be a non-negative int, got {seed!r}")
+    env = build(EnvConfig, cfg.env, "env")
+    spec = build(FeatureSpec, cfg.features, "features")
+    network = OmegaConf.to_container(cfg.network, resolve=True)
+    for key in ("mlp1_dims", "mlp2_dims", "attention_dims", "mlp3_dims"):
+        dims = network.get(key)
+        if not isinstance(dims, list) or not dims or any(not isinstance(d, int) or d < 1 for d in dims):
+            raise ConfigError(f"network.{key} must be a list of positive ints, got {dims!r}")
+    name = cfg.algo.get("name")
+    if name not in ("sarl", "sb3_dqn"):
+        raise ConfigError(f"algo.name must be 'sarl' or 'sb3_dqn', got {name!r}")
+    imitation = build(ImitationConfig, dict(cfg.algo.imitation) | {"seed": seed}, "algo.imitation")
+    rl = dqn = every_steps = None
+    if name == "sarl":
+        rl = build(RLConfig, dict(cfg.algo.rl) | {"seed": seed}, "algo.rl")
+    else:
+        dqn_values = dict(cfg.algo.dqn)
+        every_steps = dqn_values.pop("checkpoint_every_steps", 10_000)
+        require_int({"checkpoint_every_steps": every_steps}, "algo.dqn")
+        dqn = build(DQNConfig, dqn_values | {"seed": seed}, "algo.dqn")
+    require_int({"every_episodes": cfg.eval.every_episodes, "val_episodes": cfg.eval.val_episodes,
+                 "test_episodes": cfg.eval.test_episodes}, "eval")
+    threads = cfg.get("num_threads", 1)
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ConfigError(f"num_threads must be an int >= 1, got {threads!r}")
+    return Stage1Settings(
+        seed=seed, resume=bool(cfg.resume), env=env, spec=spec, network=network, algo=name,
+        imitation=imitation, rl=rl, dqn=dqn, eval_every=int(cfg.eval.every_episodes),
+        val_episodes=int(cfg.eval.val_episodes), test_episodes=int(cfg.eval.test_episodes),
+        attention_gif=bool(cfg.eval.attention_gif), plots=bool(cfg.plots), num_threads=threads,
+        select_best=bool(cfg.eval.get("select_best", True)),
+        dqn_checkpoint_every_steps=int(every_steps) if dqn is not None else 10_000,
+    )
+
+
+def stage2_settings(cfg: DictConfig) -> Stage2Settings:
+    """Stage 2's job config (``python -m pipelines.stage2_predict``) validated before any work starts; errors name
+    the key."""
+    seed = cfg.seed
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ConfigError(f"seed must be a non-negative int, got {seed!r}")
+    data_name = cfg.data.get("name")
+    if data_name not in ("eth_ucy", "synthetic"):
+        raise ConfigError(f"data.name must be 'eth_ucy' or 'synthetic', got {data_name!r}")
+    synthetic = None
+    if data_name == "synthetic":
+        synthetic = build(SyntheticConfig, cfg.data.synthetic, "data.synthetic")
+    data = build(DataConfig, cfg.data, "data", ignore=("name", "synthetic"))
+    if data_name == "eth_ucy":
+        try:
+            data = dataclasses.replace(data, root=str(resolve_data_root(data.root)))
+        except FileNotFoundError as error:
+            raise ConfigError(f"data.root: {error}") from error
+    name = cfg.predictor.get("name")
+    if name not in PREDICTORS:
+        raise ConfigError(f"predictor.name must be one of {list(PREDICTORS)}, got {name!r}")
+    model = train = None
+    scorer_path = None
+    if name == "social_lstm":
+        model = build(ModelConfig, cfg.predictor, "predictor", ignore=("name",))
+        train = build(TrainConfig, dict(cfg.train) | {"seed": seed}, "train")
+    kind = cfg.scorer.get("kind", "trained")
+    if kind not in SCORER_KINDS:
+        raise ConfigError(f"scorer.kind must be one of {list(SCORER_KINDS)}, got {kind!r}")
+    scorer_seed = cfg.scorer.get("seed", 0)
+    if isinstance(scorer_seed, bool) or not isinstance(scorer_seed, int) or scorer_seed < 0:
+        raise ConfigError(f"scorer.seed must be a non-negative int, got {scorer_seed!r}")
+    temperature = cfg.scorer.get("temperature", 1.0)
+    if isinstance(temperature, bool) or not isinstance(temperature, (int, float)) or not temperature > 0:
+        raise ConfigError(f"scorer.temperature must be a number > 0 (metres), got {temperature!r}")
+    try:
+        nearest_k = check_nearest_k(cfg.scorer.get("nearest_k"))
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+    if name == "social_lstm":
+        if model.uses_attention and kind == "trained":
+            scorer_path = Path(cfg.scorer.path) if cfg.scorer.path else DEFAULT_SCORER
+            if not scorer_path.is_file():
+                raise ConfigError(f"scorer.path: no scorer file at {scorer_path} (train one with "
+                                  f"`python -m pipelines.stage1_rl` and pass scorer.path=<run dir>/scorer.pt)")
+    recipe = cfg.get("recipe_name", "paper")
+    if not isinstance(recipe, str) or not recipe:
+        raise ConfigError(f"recipe_name must be a non-empty string (set by conf/recipe/), got {recipe!r}")
+    require_positive({"n_samples": cfg.eval.n_samples}, "eval")
+    if int(cfg.eval.trajectory_plots) < 0:
+        raise ConfigError(f"eval.trajectory_plots must be >= 0, got {cfg.eval.trajectory_plots}")
+    return Stage2Settings(seed=seed, resume=bool(cfg.resume), predictor=name, data_name=data_name, data=data,
+                          synthetic=synthetic, model=model, train=train, scorer_path=scorer_path,
+                          n_samples=int(cfg.eval.n_samples), plots=bool(cfg.eval.plots),
+                          trajectory_plots=int(cfg.eval.trajectory_plots), recipe=recipe, scorer_kind=kind,
+                          scorer_seed=scorer_seed, scorer_temperature=float(temperature),
+                          scorer_nearest_k=nearest_k)

@@ -1,0 +1,332 @@
+"""Stage 2 results tables (markdown + CSV) and comparison plots from a sweep's ``metrics.json`` files.
+
+Every ``metrics.json`` below a directory is one stage 2 run (one fold, model, fusion and seed).  Baselines
+come from dedicated ``predictor=constant_velocity`` / ``predictor=linear`` runs when the sweep has them,
+otherwise from the ``baselines`` block that every Social-LSTM run writes for the very same windows.
+``python -m pipelines.report`` puts these sections beside stage 1's (:mod:`attention_rl.report`) and the
+attention study's (:mod:`predictor.evaluation.study`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from predictor.evaluation.study import scorer_label
+
+FOLD_ORDER = ["eth", "hotel", "univ", "zara1", "zara2"]
+FOLD_LABELS = {"eth": "ETH", "hotel": "HOTEL", "univ": "UNIV", "zara1": "ZARA1", "zara2": "ZARA2"}
+# The paper's six-row table: UNIV split into its two recordings (per-file entries of the univ fold).
+PAPER_ROWS = [
+    ("ETH", "eth", None),
+    ("HOTEL", "hotel", None),
+    ("ZARA1", "zara1", None),
+    ("ZARA2", "zara2", None),
+    ("UNIV1", "univ", "students001"),
+    ("UNIV3", "univ", "students003"),
+]
+MODEL_ORDER = [
+    "Constant velocity",
+    "Linear",
+    "Social-LSTM",
+    "Attention-Social-LSTM (embed)",
+    "Attention-Social-LSTM (weighted)",
+    "Attention-Social-LSTM (embed) [random scorer]",
+    "Social-LSTM [improved]",
+    "Attention-Social-LSTM (embed) [improved]",
+    "Attention-Social-LSTM (weighted) [improved]",
+    "Attention-Social-LSTM (embed) [improved, random scorer]",
+    "Attention-Social-LSTM (embed) [improved, distance scorer]",
+    "Attention-Social-LSTM (embed) [improved, nearest-5]",
+]
+GROUND_TRUTH = "Ground truth"  # only its Col-I: how often the recorded people come within 0.2 m
+REQUIRED_KEYS = ("fold", "model", "seed", "ade", "fde", "per_file")
+
+
+class ReportError(ValueError):
+    """A metrics.json that cannot be used, named by its path (a user error: pipelines.cli answers it in one line)."""
+
+
+def model_label(model: str, fusion: str | None, recipe: str | None = None, scorer: str | None = None) -> str:
+    """One display name per (model, fusion, recipe, scorer) so seeds of the same variant pool together; runs
+    without a recorded recipe are the paper's (they predate the recipes); ``scorer`` is
+    ``predictor.evaluation.study.scorer_label`` (``default`` is not shown)."""
+    if model == "constant_velocity":
+        return "Constant velocity"
+    if model == "linear":
+        return "Linear"
+    name = "Social-LSTM" if fusion in (None, "none") else f"Attention-Social-LSTM ({fusion})"
+    tags = [] if recipe in (None, "paper") else [recipe]
+    if scorer not in (None, "default") and fusion not in (None, "none"):
+        base, _, limit = scorer.partition("+nearest")
+        if base != "default":
+            tags.append(f"{base} scorer")
+        if limit:
+            tags.append(f"nearest-{limit}")
+    return f"{name} [{', '.join(tags)}]" if tags else name
+
+
+def _read_metrics(path: Path) -> dict[str, Any]:
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise ReportError(f"{path}: not a readable metrics.json ({error})") from error
+    missing = [key for key in REQUIRED_KEYS if key not in record]
+    if missing:
+        raise ReportError(f"{path}: missing keys {missing}")
+    return record
+
+
+def read_records(sweep_dir: Path) -> list[tuple[Path, dict[str, Any]]]:
+    """Every metrics.json below ``sweep_dir`` with its path, checked (a bad one is named)."""
+    paths = sorted(sweep_dir.rglob("metrics.json"))
+    if not paths:
+        raise ReportError(f"{sweep_dir}: no metrics.json found below this directory")
+    return [(path, _read_metrics(path)) for path in paths]
+
+
+def collect_runs(sweep_dir: Path) -> pd.DataFrame:
+    """One row per (run, scene row): fold-level rows have ``file`` = None, per-file rows name the file."""
+    rows: list[dict[str, Any]] = []
+    dedicated_baselines: set[tuple[str, str]] = set()
+    records = read_records(sweep_dir)
+    for _, record in records:
+        if record["model"] in ("constant_velocity", "linear"):
+            dedicated_baselines.add((record["fold"], record["model"]))
+
+    def add(record: dict[str, Any], label: str, source: Path) -> None:
+        base = {"fold": record["fold"], "model": label, "seed": record["seed"], "source": str(source)}
+        rows.append(
+            base
+            | {
+                "file": None,
+                "ade": record["ade"],
+                "fde": record["fde"],
+                "ade_best_of_20": record.get("ade_best_of_20"),
+                "fde_best_of_20": record.get("fde_best_of_20"),
+                "ade_alone": record.get("ade_alone"),
+                "fde_alone": record.get("fde_alone"),
+                "col_pred": record.get("col_pred"),
+                "n_trajectories": record.get("n_trajectories"),
+            }
+        )
+        for stem, entry in record.get("per_file", {}).items():
+            rows.append(
+                base
+                | {
+                    "file": stem,
+                    "ade": entry["ade"],
+                    "fde": entry["fde"],
+                    "ade_best_of_20": entry.get("ade_best_of_20"),
+                    "fde_best_of_20": entry.get("fde_best_of_20"),
+                    "n_trajectories": entry.get("n_trajectories"),
+                }
+            )
+
+    seen_embedded: set[tuple[str, str]] = set()
+    # newer records (with Col-I, col_gt) first: their baseline blocks are the complete ones
+    records.sort(key=lambda item: item[1].get("col_gt") is None)
+    for path, record in records:
+        add(record, model_label(record["model"], record.get("fusion"), record.get("recipe"), scorer_label(record)),
+            path)
+        for name, baseline in (record.get("baselines") or {}).items():
+            key = (record["fold"], name)
+            # Deterministic baselines are identical across seeds and variants: count them once per fold.
+            if key in dedicated_baselines or key in seen_embedded:
+                continue
+            seen_embedded.add(key)
+            # a baseline predicts each pedestrian on its own: alone = with the others
+            add({"ade_alone": baseline["ade"], "fde_alone": baseline["fde"]} | baseline
+                | {"fold": record["fold"], "model": name, "seed": 0}, model_label(name, None), path)
+        if record.get("col_gt") is not None and (record["fold"], GROUND_TRUTH) not in seen_embedded:
+            seen_embedded.add((record["fold"], GROUND_TRUTH))
+            rows.append({"fold": record["fold"], "model": GROUND_TRUTH, "seed": 0, "source": str(path),
+                         "file": None, "col_pred": record["col_gt"]})
+    return pd.DataFrame(rows)
+
+
+def neighbour_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per fold and model (mean over seeds): ADE, ADE with every pedestrian predicted alone, and Col-I
+    (the share of predicted trajectories that collide, TrajNet++'s 0.2 m), plus their five-fold averages."""
+    folds = runs[runs["file"].isna()] if "file" in runs else runs
+    records = []
+    for fold in [f for f in FOLD_ORDER if f in set(folds["fold"])]:
+        for model, part in folds[folds["fold"] == fold].groupby("model", sort=False):
+            records.append({"scene": FOLD_LABELS[fold], "model": model,
+                            **{key: pd.to_numeric(part.get(key), errors="coerce").mean()
+                               for key in ("ade", "ade_alone", "fde", "fde_alone", "col_pred")},
+                            "n_seeds": len(part)})
+    table = pd.DataFrame(records)
+    if table.empty:
+        return table
+    n = table["scene"].nunique()
+    averages = [{"scene": "AVG", "model": model, **part[["ade", "ade_alone", "fde", "fde_alone", "col_pred"]]
+                 .mean(skipna=False).to_dict(), "n_seeds": int(part["n_seeds"].min())}
+                for model, part in table.groupby("model", sort=False) if len(part) == n]
+    return pd.concat([table, pd.DataFrame(averages)], ignore_index=True)
+
+
+def neighbour_markdown(table: pd.DataFrame) -> str:
+    """'ADE / ADE alone / Col-I' cells: what the neighbours are worth, and how often predictions collide."""
+    if table.empty:
+        return ""
+    order = [m for m in [*MODEL_ORDER, GROUND_TRUTH] if m in set(table["model"])]
+    order += sorted(set(table["model"]) - set(order))
+
+    def num(value: float, fmt: str, scale: float = 1.0) -> str:
+        return "-" if value is None or value != value else format(scale * value, fmt)
+
+    def cell(r: pd.Series, model: str) -> str:
+        col = num(r["col_pred"], ".1f", 100.0)
+        return col if model == GROUND_TRUTH else f"{num(r['ade'], '.3f')} / {num(r['ade_alone'], '.3f')} / {col}"
+
+    return _grid_markdown(table, "Neighbours: ADE with the neighbours / ADE predicted alone / Col-I (% of "
+                          "trajectories)", order, cell)
+
+
+def _mean_std(values: pd.Series) -> tuple[float, float, int]:
+    clean = values.dropna().astype(float)
+    if clean.empty:
+        return math.nan, math.nan, 0
+    std = float(clean.std(ddof=1)) if len(clean) > 1 else 0.0
+    return float(clean.mean()), std, len(clean)
+
+
+def summarise(runs: pd.DataFrame, metric_pair: tuple[str, str] = ("ade", "fde")) -> dict[str, pd.DataFrame]:
+    """Mean and std over seeds for the five folds and for the paper's six rows, plus their averages."""
+    ade_key, fde_key = metric_pair
+    present = set(runs["model"]) - {GROUND_TRUTH}
+    models = [m for m in MODEL_ORDER if m in present] + sorted(present - set(MODEL_ORDER))
+    tables: dict[str, pd.DataFrame] = {}
+
+    def build(row_specs: list[tuple[str, str, str | None]]) -> pd.DataFrame:
+        records = []
+        for label, fold, stem in row_specs:
+            sel = runs[(runs["fold"] == fold) & (runs["file"].isna() if stem is None else runs["file"] == stem)]
+            for model in models:
+                part = sel[sel["model"] == model]
+                if part.empty:
+                    continue
+                ade_mean, ade_std, n = _mean_std(part[ade_key])
+                fde_mean, fde_std, _ = _mean_std(part[fde_key])
+                records.append(
+                    {"scene": label, "model": model, "ade_mean": ade_mean, "ade_std": ade_std,
+                     "fde_mean": fde_mean, "fde_std": fde_std, "n_seeds": n}
+                )
+        table = pd.DataFrame(records)
+        if table.empty:
+            return table
+        # Average over scenes of the per-scene means (the literature's AVG column); a model missing a
+        # scene gets no average rather than a misleading one.
+        n_scenes = len(row_specs)
+        for model in models:
+            part = table[table["model"] == model]
+            if len(part) == n_scenes:
+                table = pd.concat(
+                    [table, pd.DataFrame([{
+                        "scene": "AVG", "model": model,
+                        "ade_mean": part["ade_mean"].mean(), "ade_std": part["ade_std"].mean(),
+                        "fde_mean": part["fde_mean"].mean(), "fde_std": part["fde_std"].mean(),
+                        "n_seeds": int(part["n_seeds"].min()),
+                    }])],
+                    ignore_index=True,
+                )
+        return table
+
+    folds_present = [f for f in FOLD_ORDER if f in set(runs["fold"])]
+    tables["folds"] = build([(FOLD_LABELS[f], f, None) for f in folds_present])
+    paper_rows = [spec for spec in PAPER_ROWS if spec[1] in folds_present]
+    tables["paper_rows"] = build(paper_rows)
+    return tables
+
+
+def _grid_markdown(table: pd.DataFrame, title: str, models: list[str], cell) -> str:
+    """Scenes as rows, ``models`` as columns; ``cell(row, model)`` formats one table row ("-" if absent)."""
+    lines = [f"### {title}", "", "| scene | " + " | ".join(models) + " |", "|---" * (len(models) + 1) + "|"]
+    for scene in dict.fromkeys(table["scene"]):
+        cells = []
+        for model in models:
+            row = table[(table["scene"] == scene) & (table["model"] == model)]
+            cells.append("-" if row.empty else cell(row.iloc[0], model))
+        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def to_markdown(table: pd.DataFrame, title: str) -> str:
+    """Scenes as rows, models as columns, each cell 'ADE / FDE' with +- std over seeds."""
+    if table.empty:
+        return f"### {title}\n\n(no runs)\n"
+
+    def cell(r: pd.Series, model: str) -> str:
+        if not r["n_seeds"] or r.ade_mean != r.ade_mean:  # e.g. best-of-20 of a deterministic baseline
+            return "-"
+        if r["n_seeds"] > 1:
+            return f"{r.ade_mean:.2f}±{r.ade_std:.2f} / {r.fde_mean:.2f}±{r.fde_std:.2f}"
+        return f"{r.ade_mean:.2f} / {r.fde_mean:.2f}"
+
+    return _grid_markdown(table, title, list(dict.fromkeys(table["model"])), cell)
+
+
+def plot_comparison(table: pd.DataFrame, path: Path, title: str) -> None:
+    """Grouped bars of ADE and FDE per scene and model, with std over seeds as error bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    if table.empty:
+        return
+    models = list(dict.fromkeys(table["model"]))
+    scenes = list(dict.fromkeys(table["scene"]))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    width = 0.8 / len(models)
+    x = np.arange(len(scenes))
+    for ax, metric in zip(axes, ("ade", "fde")):
+        for k, model in enumerate(models):
+            part = table[table["model"] == model].set_index("scene").reindex(scenes)
+            ax.bar(x + k * width, part[f"{metric}_mean"], width, yerr=part[f"{metric}_std"], label=model)
+        ax.set_xticks(x + width * (len(models) - 1) / 2, scenes)
+        ax.set_ylabel(f"{metric.upper()} (m)")
+        ax.set_title(f"{title}: {metric.upper()}")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def stage2_sections(sweep_dir: Path, out_dir: Path, written: dict[str, Path]) -> list[str]:
+    """The stage 2 tables and plots (five folds and the paper's six rows, deterministic and best-of-20)."""
+    runs = collect_runs(sweep_dir)
+    runs.to_csv(out_dir / "runs.csv", index=False)
+    written["runs"] = out_dir / "runs.csv"
+    sections = ["ADE / FDE in meters; deterministic rollout (Gaussian mean); mean ± std over seeds.", ""]
+    neighbours = neighbour_table(runs)
+    if not neighbours.empty and neighbours["col_pred"].notna().any():
+        neighbours.to_csv(out_dir / "results_neighbours.csv", index=False)
+        written["neighbours"] = out_dir / "results_neighbours.csv"
+        sections.append(neighbour_markdown(neighbours))
+    for metric_pair, suffix, note in (
+        (("ade", "fde"), "", "deterministic"),
+        (("ade_best_of_20", "fde_best_of_20"), "_best_of_20",
+         "best-of-20 sampled rollouts (minimum over the 20 samples for each trajectory)"),
+    ):
+        tables = summarise(runs, metric_pair)
+        for name, title in (("folds", "Five leave-one-scene-out folds"),
+                            ("paper_rows", "The paper's six-row layout (UNIV1 = students001, UNIV3 = students003)")):
+            table = tables[name]
+            if table.dropna(subset=["ade_mean"]).empty:
+                continue
+            csv_path = out_dir / f"results_{name}{suffix}.csv"
+            table.to_csv(csv_path, index=False)
+            written[f"{name}{suffix}"] = csv_path
+            sections.append(to_markdown(table, f"{title}, {note}"))
+            plot_path = out_dir / f"comparison_{name}{suffix}.png"
+            plot_comparison(table, plot_path, f"{title.split(' (')[0]} ({note.split(' (')[0]})")
+            written[f"plot_{name}{suffix}"] = plot_path
+    return sections

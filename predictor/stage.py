@@ -1,0 +1,176 @@
+"""Stage 2 for one (fold, predictor, seed): the fold's windows, training, evaluation, and the run's metrics.json.
+
+The run directory receives ``metrics.json`` (the schema that ``pipelines.report`` reads), ``metrics.csv``
+(one row per epoch), ``checkpoints/{last,best}.pt``, TensorBoard logs (``tb/``), ``data_report.json``
+(every file's counts of rows, split and dropped tracks, windows), the paper's four training curves and
+trajectory plots with the attention given to each neighbour.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from attention_rl.artifacts import seed_everything
+from attention_rl.scorer import SHIPPED_SCORER, build_scorer, code_revision, limited_label
+from predictor.data.eth_ucy import ALL_SCENES, DataConfig, WindowSet, load_split
+from predictor.data.synthetic import make_synthetic_dataset
+from predictor.evaluation.record import BASELINES, evaluation_record, model_metrics
+from predictor.training.checkpoint import load_checkpoint
+from predictor.training.loop import train
+from predictor.training.run_record import json_ready, write_json
+from predictor.use.plotting import plot_curves, plot_trajectories
+
+log = logging.getLogger("stage2")
+
+DEFAULT_SCORER = SHIPPED_SCORER  # what a run of fusion embed or weighted uses unless scorer.path says otherwise
+
+
+@dataclasses.dataclass
+class Stage2Settings:
+    """One stage 2 run, validated (``pipelines.settings.stage2_settings`` builds it from the job config)."""
+
+    seed: int
+    resume: bool
+    predictor: str
+    data_name: str
+    data: DataConfig
+    synthetic: Any
+    model: Any
+    train: Any
+    scorer_path: Path | None
+    n_samples: int
+    plots: bool
+    trajectory_plots: int
+    recipe: str = "paper"
+    scorer_kind: str = "trained"  # trained | random | distance (attention_rl.scorer.build_scorer)
+    scorer_seed: int = 0
+    scorer_temperature: float = 1.0
+    scorer_nearest_k: int | None = None  # attend to the k nearest neighbours only (None: all)
+
+    def build_scorer(self) -> Any:
+        """The scorer of this run (None for fusion=none)."""
+        if self.model is None or not self.model.uses_attention:
+            return None
+        return build_scorer(self.scorer_kind, self.scorer_path, self.scorer_seed, self.scorer_temperature,
+                            nearest_k=self.scorer_nearest_k)
+
+    @property
+    def scorer_label(self) -> str | None:
+        """What the results call this run's scorer: ``default`` (the shipped file), a file's path,
+        ``random`` or ``distance``, with ``+nearest<k>`` when limited to the k nearest neighbours; None
+        without attention."""
+        if self.model is None or not self.model.uses_attention:
+            return None
+        if self.scorer_kind != "trained":
+            label = self.scorer_kind
+        elif self.scorer_path is not None and self.scorer_path.resolve() == DEFAULT_SCORER.resolve():
+            label = "default"
+        else:
+            label = str(self.scorer_path)
+        return limited_label(label, self.scorer_nearest_k)
+
+
+def prepare_data(settings: Stage2Settings) -> dict[str, WindowSet]:
+    """Train/val/test windows of the fold (synthetic recordings are generated on first use)."""
+    data = settings.data
+    if settings.data_name == "synthetic":
+        root = make_synthetic_dataset(data.root, settings.synthetic)
+        data = dataclasses.replace(data, root=str(root))
+    return {split: load_split(data, split) for split in ("train", "val", "test")}
+
+
+def tensorboard_logger(run_dir: Path):
+    """A callable for :func:`predictor.training.loop.train` that logs each epoch to TensorBoard and the console."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(log_dir=str(run_dir / "tb"))
+
+    def emit(record: dict[str, Any]) -> None:
+        epoch = record.get("epoch")
+        if epoch is None:
+            log.info("%s", record)
+            return
+        for key, value in record.items():
+            if key != "epoch" and isinstance(value, (int, float)):
+                writer.add_scalar(f"stage2/{key}", value, epoch)
+        writer.flush()
+        log.info("epoch %d: train loss %.4f  val loss %.4f  val ADE %.3f  val FDE %.3f  (%.1f s)", epoch,
+                 record["train_loss"], record["val_loss"], record["val_ade"], record["val_fde"], record["seconds"])
+
+    return emit, writer
+
+
+def _device_name(settings: Stage2Settings) -> str:
+    """Where the model ran: ``cpu`` or the CUDA device's name (the study records it per run)."""
+    device = getattr(settings.train, "device", "cpu") if settings.train is not None else "cpu"
+    if str(device).startswith("cuda"):
+        return f"{device} ({torch.cuda.get_device_name(torch.device(device))})"
+    return str(device)
+
+
+def _torch_threads() -> int:
+    import torch
+
+    return int(torch.get_num_threads())
+
+
+def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], study_cell: str | None = None
+               ) -> dict[str, Any]:
+    """The whole stage for one (fold, predictor, seed): data, training, evaluation; writes and returns what
+    metrics.json holds (``config``, the resolved job config, is recorded in it)."""
+    seed_everything(settings.seed)
+    started = time.perf_counter()
+    sets = prepare_data(settings)
+    (run_dir / "data_report.json").write_text(json.dumps(json_ready(
+        {split: ws.report for split, ws in sets.items()}), indent=2, default=str))
+    for split, ws in sets.items():
+        log.info("%s: %d windows, %d trajectories", split, len(ws), ws.n_trajectories)
+    test_set = sets["test"]
+    record: dict[str, Any] = {"fold": settings.data.fold, "data": settings.data_name, "model": settings.predictor,
+                              "fusion": None, "seed": settings.seed, "recipe": settings.recipe,
+                              "study_cell": study_cell,
+                              # the all-scene model has no held-out scene: it is scored on the val parts
+                              "test_split": "val" if settings.data.fold == ALL_SCENES else "test"}
+    reference = evaluation_record(None, test_set)  # constant velocity, linear and the truth's Col-I
+    base = reference["baselines"]
+
+    if settings.predictor in BASELINES:
+        result = base[settings.predictor]  # one pedestrian at a time: alone = with neighbours
+        record |= {"ade": result["ade"], "fde": result["fde"], "ade_best_of_20": None, "fde_best_of_20": None,
+                   "ade_alone": result["ade"], "fde_alone": result["fde"], "col_pred": result["col_pred"],
+                   "n_windows": len(test_set), "n_trajectories": test_set.n_trajectories,
+                   "per_file": result["per_file"]}
+    else:
+        scorer = settings.build_scorer()
+        emit, writer = tensorboard_logger(run_dir)
+        history = train(settings.model, settings.train, sets["train"], sets["val"], scorer, run_dir,
+                        resume=settings.resume, logger=emit)
+        writer.close()
+        best = Path(run_dir) / settings.train.checkpoint_dir / "best.pt"
+        model, ckpt = load_checkpoint(best)
+        log.info("evaluating the best checkpoint (epoch %d) on %d test windows", ckpt["epoch"], len(test_set))
+        record |= {"fusion": settings.model.fusion}
+        record |= model_metrics(model, test_set, scorer, n_samples=settings.n_samples, seed=settings.seed,
+                                batch_windows=settings.train.eval_batch_windows,
+                                max_pairs=settings.train.eval_max_pairs)
+        record |= {"best_epoch": int(ckpt["epoch"]), "epochs": len(history),
+                   "scorer": settings.scorer_label,
+                   "scorer_source": None if scorer is None else getattr(scorer, "source", None)}
+        if settings.plots:
+            plot_curves(history, run_dir / "training_curves.png")
+            plot_trajectories(model, test_set, scorer, settings.trajectory_plots, run_dir / "trajectories")
+    record |= {"baselines": base, "col_gt": reference["col_gt"], "wall_seconds": time.perf_counter() - started,
+               "device": _device_name(settings), "torch_threads": _torch_threads(), "code_revision": code_revision(),
+               "config": config}
+    write_json(run_dir / "metrics.json", record)
+    log.info("%s on fold %s: ADE %.3f m, FDE %.3f m (constant velocity %.3f / %.3f)", settings.predictor,
+             settings.data.fold, record["ade"], record["fde"], base["constant_velocity"]["ade"],
+             base["constant_velocity"]["fde"])
+    return record

@@ -1,0 +1,53 @@
+"""Stage 2 checkpoints: plain dicts of tensors and builtins, read back with every failure named.
+
+``last.pt`` (every epoch) and ``best.pt`` (best validation ADE) are written atomically by
+:func:`predictor.training.loop.train` and readable with ``torch.load(weights_only=True)``; an exported model
+(:mod:`predictor.use.export`) is the same dict without the optimizer, scheduler and RNG state.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+from attention_rl.artifacts import check_header, checked_torch_load
+from predictor.model.network import ModelConfig, SocialLSTM
+
+CHECKPOINT_VERSION = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be used (truncated, corrupt, other format, carries code);
+    the message names the file and what is wrong."""
+
+
+_CHECKPOINT_KEYS = ("format_version", "model_config", "model")
+
+
+def recipe_of(checkpoint: dict[str, Any], model: SocialLSTM) -> str:
+    """The recipe a checkpoint was trained by: the one it records, else told from its model
+    (checkpoints from before conf/recipe/ are all `paper`)."""
+    recorded = checkpoint.get("recipe")
+    if isinstance(recorded, str) and recorded:
+        return recorded
+    return "improved" if model.config.stepwise_frames else "paper"
+
+
+def build_model(model_cfg: ModelConfig, device: str = "cpu") -> SocialLSTM:
+    return SocialLSTM(model_cfg).to(device)
+
+
+def load_checkpoint(path: str | os.PathLike, device: str = "cpu") -> tuple[SocialLSTM, dict[str, Any]]:
+    """A model from a checkpoint file (weights_only) and the raw checkpoint dict; any problem raises
+    :class:`CheckpointError` naming the file and what is wrong."""
+    ckpt = check_header(checked_torch_load(path, CheckpointError, "stage 2 checkpoint", device), path,
+                        CheckpointError, CHECKPOINT_VERSION, _CHECKPOINT_KEYS)
+    try:
+        model = build_model(ModelConfig.from_dict(dict(ckpt["model_config"])), device)
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(f"{path}: bad model_config: {exc}") from exc
+    try:
+        model.load_state_dict(ckpt["model"])
+    except (RuntimeError, TypeError, KeyError) as exc:
+        raise CheckpointError(f"{path}: the model weights do not fit its model_config: {exc}") from exc
+    return model, ckpt

@@ -1,0 +1,87 @@
+"""The stage 2 training settings (``train`` in conf/stage2.yaml): one dataclass, validated where it is built.
+
+Its defaults are Alahi et al.'s optimiser settings (the ``paper`` recipe); ``conf/recipe/improved.yaml`` sets
+the ``improved`` recipe's (AdamW, cosine schedule, the free-running rollout loss, 6 epochs).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from predictor.model.network import PlainDict
+
+OPTIMIZERS = ("rmsprop", "adamw")
+SCHEDULES = ("constant", "cosine")
+LOSSES = ("teacher_forced_nll", "rollout")
+AUGMENTS = ("none", "reflect", "rotate_reflect")
+
+
+@dataclass
+class TrainConfig(PlainDict):
+    """The schema of conf/stage2.yaml's ``train`` (pipelines.schema); dropout is a model setting
+    (``ModelConfig.dropout``)."""
+
+    lr: float = 0.003
+    rmsprop_alpha: float = 0.99  # torch's default smoothing constant
+    epochs: int = 30
+    batch_windows: int = 16  # whole windows per batch (~170 pedestrians; 175 updates per ETH-fold epoch)
+    warmup_steps: int = 100  # linear learning-rate warm-up (optimizer steps); 0 = none
+    grad_clip: float = 10.0  # max global L2 norm of the gradient
+    loss_from_frame: int = 1  # NLL over target frames loss_from_frame..T-1 (1 = all steps, 8 = predicted only)
+    seed: int = 0
+    device: str = "cpu"
+    num_threads: int | None = 1  # torch intra-op threads (None = leave torch's setting); 2 thrash under load
+    checkpoint_dir: str = "checkpoints"  # relative to run_dir unless absolute
+    attention_cache_dir: str | None = ".cache/attention"  # scorer weights on ground truth (None = no cache)
+    progress_bar: bool = False  # a tqdm bar over each epoch's batches (the pipeline turns it on)
+    eval_batch_windows: int = 256  # windows per rollout batch at validation / test time
+    eval_max_pairs: int = 400_000  # padded scorer slots per rollout batch (memory bound)
+    # the `improved` recipe (conf/recipe/improved.yaml); the defaults are the paper's training
+    optimizer: str = "rmsprop"  # rmsprop | adamw
+    weight_decay: float = 0.0  # AdamW's decoupled weight decay
+    schedule: str = "constant"  # constant (after warm-up) | cosine (decay to lr * min_lr_ratio at the last epoch)
+    min_lr_ratio: float = 0.0
+    loss: str = "teacher_forced_nll"  # teacher_forced_nll | rollout (free-running, ADE-aligned + small NLL)
+    nll_weight: float = 0.01  # rollout loss: weight of the NLL term (keeps sigma/rho meaningful)
+    fde_weight: float = 0.0  # rollout loss: weight of an extra FDE term
+    augment: str = "none"  # none | reflect | rotate_reflect: random whole-scene transforms of training windows
+    patience: int = 0  # stop after this many epochs without a better validation ADE (0 = never)
+    mirror_in_training: bool = True  # False: train one copy (not the mirror average) on randomly reflected
+    #                                  scenes, half the cost; validation and test still average (the model's setting)
+
+    def __post_init__(self) -> None:
+        if not self.lr > 0:
+            raise ValueError(f"train.lr must be > 0, got {self.lr}")
+        choices = {"optimizer": OPTIMIZERS, "schedule": SCHEDULES, "loss": LOSSES, "augment": AUGMENTS}
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"train.{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        for name in ("weight_decay", "min_lr_ratio", "nll_weight", "fde_weight"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+                raise ValueError(f"train.{name} must be a number >= 0, got {value!r}")
+        if self.min_lr_ratio > 1:
+            raise ValueError(f"train.min_lr_ratio must be <= 1, got {self.min_lr_ratio}")
+        if not isinstance(self.mirror_in_training, bool):
+            raise ValueError(f"train.mirror_in_training must be true or false, got {self.mirror_in_training!r}")
+        if isinstance(self.patience, bool) or not isinstance(self.patience, (int, np.integer)) or self.patience < 0:
+            raise ValueError(f"train.patience must be an integer >= 0, got {self.patience!r}")
+        for name in ("epochs", "batch_windows", "eval_batch_windows", "eval_max_pairs", "loss_from_frame"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise ValueError(f"train.{name} must be an integer, got {value!r}")
+        if self.num_threads is not None and (isinstance(self.num_threads, bool)
+                                             or not isinstance(self.num_threads, (int, np.integer))
+                                             or self.num_threads < 0):
+            raise ValueError(f"train.num_threads must be a non-negative integer or null, got {self.num_threads!r}")
+        for name in ("epochs", "batch_windows", "eval_batch_windows", "eval_max_pairs"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"train.{name} must be >= 1, got {getattr(self, name)}")
+        if int(self.warmup_steps) < 0:
+            raise ValueError(f"train.warmup_steps must be >= 0, got {self.warmup_steps}")
+        if not self.grad_clip > 0:
+            raise ValueError(f"train.grad_clip must be > 0, got {self.grad_clip}")
+        if int(self.loss_from_frame) < 1:
+            raise ValueError(f"train.loss_from_frame must be >= 1, got {self.loss_from_frame}")

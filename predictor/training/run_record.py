@@ -1,0 +1,106 @@
+"""A stage 2 run's bookkeeping: its metrics.json written atomically, and whether a finished one is this run.
+
+A sweep re-run with ``resume=true`` skips every run whose ``metrics.json`` was made by the same config: the
+keys that only say where and how a run ran (:data:`MACHINE_KEYS`) aside, and keys added to the job config since
+(:data:`ADDED_KEYS`) at the value older runs had implicitly. A finished run of another config is refused, never
+mixed in.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from attention_rl.artifacts import atomic_write_text
+
+
+class RunConflictError(ValueError):
+    """A run folder that holds a finished run of another config (a user error: pipelines.cli answers it)."""
+
+
+def json_ready(value: Any) -> Any:
+    """``value`` with numpy scalars as Python numbers and every key a string, as JSON wants it."""
+    if isinstance(value, dict):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return float(value)
+    return value
+
+
+# Config keys that say where and how a run ran, not what it computes: a sweep re-run on another machine (another
+# checkout path, thread count or device) still recognises its finished runs. The caches (data.cache_dir,
+# train.attention_cache_dir) are keyed by their contents, so where they lie changes no result.
+MACHINE_KEYS = ("resume", "train.progress_bar", "train.attention_cache_dir", "train.num_threads", "train.device",
+                "eval.plots", "eval.trajectory_plots", "data.root", "data.cache_dir")
+
+
+# Keys added to the job config after runs were recorded, with the value those runs had implicitly: at that
+# value they are dropped before comparing, so a run recorded without the key is still recognised.
+ADDED_KEYS = {"scorer.nearest_k": None}
+
+
+def _result_config(config: dict[str, Any]) -> dict[str, Any]:
+    """``config`` without :data:`MACHINE_KEYS`, and without :data:`ADDED_KEYS` at their implicit value."""
+    out = json.loads(json.dumps(config))
+    for key in (*MACHINE_KEYS, *ADDED_KEYS):
+        *parents, leaf = key.split(".")
+        node = out
+        for name in parents:
+            node = node.get(name) if isinstance(node, dict) else None
+        if isinstance(node, dict) and (key in MACHINE_KEYS or node.get(leaf) == ADDED_KEYS[key]):
+            node.pop(leaf, None)
+    return out
+
+
+def finished_record(run_dir: Path, cfg: DictConfig) -> dict[str, Any] | None:
+    """The metrics.json of a run that already finished with this very config, else None: a re-run sweep
+    (``resume=true``) skips it instead of training it again. A different config is refused, not mixed."""
+    path = run_dir / "metrics.json"
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None  # written atomically, so only a foreign file; the run is redone and overwrites it
+    now = json.loads(json.dumps(json_ready(OmegaConf.to_container(cfg, resolve=True)), default=str))
+    then = with_schema_defaults(dict(record.get("config") or {}), cfg)
+    if _result_config(then) != _result_config(now):
+        raise RunConflictError(f"resume=true: {path} holds a finished run of another config; use another "
+                          f"hydra.run.dir (or delete it to redo the run)")
+    return record
+
+
+def with_schema_defaults(saved: dict[str, Any], cfg: DictConfig) -> dict[str, Any]:
+    """``saved`` (a run's recorded config) with the keys it lacks that ``cfg``'s schemas define, at the
+    schema's default: a run recorded before a dataclass field entered the job config (``train.nll_weight``
+    under recipe=paper, the synthetic data's simulation settings) ran with that field's default."""
+    out = json.loads(json.dumps(saved))
+
+    def fill(node: Any, record: dict[str, Any]) -> None:
+        for key in node:
+            child = node._get_node(key)
+            if not isinstance(child, DictConfig) or not isinstance(record.get(key), dict):
+                continue
+            schema = OmegaConf.get_type(child)
+            if dataclasses.is_dataclass(schema):
+                defaults = json.loads(json.dumps(OmegaConf.to_container(OmegaConf.structured(schema))))
+                for name, value in defaults.items():
+                    record[key].setdefault(name, value)
+            fill(child, record[key])
+
+    fill(cfg, out)
+    return out
+
+
+def write_json(path: Path, record: dict[str, Any]) -> None:
+    """Write atomically (temporary file, then rename): a killed run never leaves half a metrics.json."""
+    atomic_write_text(path, json.dumps(json_ready(record), indent=2, default=str))
