@@ -11,6 +11,10 @@ scorer:
   check_fingerprint: true   # refuse a scorer whose weights differ from the checkpoint's record
 eval:
   n_samples: 20        # best-of-N sampled rollouts (second, labelled column)
+  best_of: pedestrian  # pedestrian (each trajectory its best sample) | scene (one sample per window, Social GAN)
+  sampled_cv:          # the sampled constant-velocity baseline (conf/stage2.yaml says how)
+    heading_std_deg: null  # null (both): chosen on training windows: data=eth_ucy the fold's training split,
+    speed_log_std: null    # data=files every ETH/UCY scene's training split (data.fold=all)
   batch_windows: 256
   max_pairs: 400000
   device: cpu

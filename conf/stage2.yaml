@@ -2,6 +2,7 @@
 # python -m pipelines.stage2_predict [data.fold=hotel] [predictor.fusion=none] [recipe=improved] [preset=quick] [seed=1]
 defaults:
   - schema/train   # predictor.training.config.TrainConfig checks `train` (types, keys)
+  - schema/modes   # predictor.training.modes.ModesConfig checks `modes`
   - _self_
   - data: eth_ucy
   - predictor: social_lstm
@@ -40,8 +41,18 @@ train:                 # predictor.training.config.TrainConfig (seed comes from 
   eval_batch_windows: 256
   eval_max_pairs: 400000
   progress_bar: true
+modes:                 # the multimodal head (predictor.model.modes), fitted on the trained model's frozen encoder
+  k: 0                 # hypotheses per pedestrian; 0 = none (the samples are the rollout's Gaussian draws)
+  loss: wta            # wta (winner-takes-all + cross-entropy on the winner) | mixture (NLL of the K-mode mixture)
+  from_checkpoint: null  # a trained `improved` checkpoint (e.g. predictor/assets/eth_embed.pt): fit its head only
 eval:
   n_samples: 20        # best-of-N sampled rollouts (second, labelled column)
+  best_of: pedestrian  # pedestrian: each trajectory its best sample (Social-STGCNN, Trajectron++) | scene: one
+  #                      sample per window, the best summed over its pedestrians (Social GAN)
+  sampled_cv:          # the sampled constant-velocity baseline: CV with its heading turned by N(0, heading_std_deg)
+    #                    and its speed scaled by lognormal(0, speed_log_std), one draw per sample
+    heading_std_deg: null  # null (both): chosen on this run's training windows, never a test scene
+    speed_log_std: null
   plots: true          # training curves and trajectory plots in the run directory
   trajectory_plots: 4  # how many test windows to draw
 

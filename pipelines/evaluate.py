@@ -25,8 +25,11 @@ from omegaconf import DictConfig, OmegaConf
 from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, code_revision, require_int, seed_everything, set_threads
 from pipelines.schema import register
-from predictor.data.eth_ucy import DataConfig, WindowSet, load_split, resolve_data_root
+from pipelines.settings import best_of_rule, sampled_cv_spreads
+from predictor.data.eth_ucy import ALL_SCENES, DataConfig, WindowSet, load_split, resolve_data_root
 from predictor.data.own_files import FilesConfig, load_dir
+from predictor.evaluation.baselines import fit_sampled_cv
+from predictor.evaluation.record import SAMPLED_CV_SEED
 from predictor.training.checkpoint import load_checkpoint
 from predictor.training.run_record import json_ready, write_json
 from predictor.use.api import resolve_checkpoint, scorer_for
@@ -57,6 +60,12 @@ def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str]:
     return load_split(data, "test"), data.fold, kind
 
 
+def training_windows(cfg: DictConfig, fold: str) -> WindowSet:
+    """The training split of an ETH/UCY fold (the shipped copy unless data.root says otherwise)."""
+    root = cfg.data.get("root") if cfg.data.get("name") == "eth_ucy" else None
+    return load_split(DataConfig(fold=fold, root=str(resolve_data_root(root))), "train")
+
+
 def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Score the checkpoint on the configured data; returns what metrics.json holds."""
     started = time.perf_counter()
@@ -74,15 +83,20 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
                             source=str(checkpoint_path))
     except FileNotFoundError as error:
         raise ConfigError(f"scorer.path: {error}") from error
+    best_of, spreads = best_of_rule(cfg.eval), sampled_cv_spreads(cfg.eval)
     windows, fold, kind = load_windows(cfg)
     (run_dir / "data_report.json").write_text(json.dumps(json_ready(windows.report), indent=2, default=str))
     if len(windows) == 0:
         raise ConfigError(f"no evaluation window in the data ({kind}): a window needs "
                           f"{windows.obs_len + windows.pred_len} consecutive frames of at least "
                           f"{cfg.data.get('min_peds', 2)} pedestrians; see {run_dir / 'data_report.json'}")
+    if spreads is None:  # chosen on training windows: the fold's, or for your own files every ETH/UCY scene's
+        train = training_windows(cfg, fold if kind == "eth_ucy" else ALL_SCENES)
+        spreads = fit_sampled_cv(train.observed(), train.future(), int(cfg.eval.n_samples), SAMPLED_CV_SEED)
     record: dict[str, Any] = {"fold": fold, "data": kind} | checkpoint_record(
         model, checkpoint, checkpoint_path, scorer, windows, n_samples=int(cfg.eval.n_samples), seed=int(cfg.seed),
-        batch_windows=int(cfg.eval.batch_windows), max_pairs=int(cfg.eval.max_pairs), device=cfg.eval.device) | {
+        batch_windows=int(cfg.eval.batch_windows), max_pairs=int(cfg.eval.max_pairs), device=cfg.eval.device,
+        best_of=best_of, sampled_cv=spreads) | {
         "data_dir": str(cfg.data.get("dir")) if kind == "files" else None,
         "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
         "config": OmegaConf.to_container(cfg, resolve=True),

@@ -159,6 +159,7 @@ def register_stage2() -> None:
     from predictor.data.synthetic import SyntheticConfig
     from predictor.model.network import ModelConfig
     from predictor.training.config import TrainConfig
+    from predictor.training.modes import ModesConfig
 
     store("data/eth_ucy", "data",
           schema_of(DataConfig, extra=(("name", str, "eth_ucy"),), name="EthUcyDataSchema"))
@@ -171,6 +172,7 @@ def register_stage2() -> None:
     store("predictor/social_lstm", "predictor",
           schema_of(ModelConfig, extra=(("name", str, "social_lstm"),), name="SocialLstmSchema"))
     store("train", "train", schema_of(TrainConfig))
+    store("modes", "modes", schema_of(ModesConfig))
 
 
 REGISTER: dict[str, Callable[[], None]] = {"stage1": register_stage1, "stage2": register_stage2,

@@ -21,9 +21,11 @@ from crowdenv.env import EnvConfig
 from pipelines.config import ConfigError, build, require_int, require_positive
 from predictor.data.eth_ucy import DataConfig, resolve_data_root
 from predictor.data.synthetic import SyntheticConfig
+from predictor.evaluation.samples import BEST_OF
 from predictor.model.network import ModelConfig
 from predictor.stage import DEFAULT_SCORER, Stage2Settings
 from predictor.training.config import TrainConfig
+from predictor.training.modes import ModesConfig
 
 PREDICTORS = ("social_lstm", "constant_velocity", "linear")
 
@@ -118,9 +120,39 @@ def stage2_settings(cfg: DictConfig) -> Stage2Settings:
     require_positive({"n_samples": cfg.eval.n_samples}, "eval")
     if int(cfg.eval.trajectory_plots) < 0:
         raise ConfigError(f"eval.trajectory_plots must be >= 0, got {cfg.eval.trajectory_plots}")
+    modes = build(ModesConfig, dict(cfg.get("modes") or {}) | {"seed": seed}, "modes")
+    if modes.from_checkpoint is not None:
+        if not modes.k:
+            raise ConfigError("modes.from_checkpoint needs modes.k >= 2 (the head it fits)")
+        if not Path(modes.from_checkpoint).is_file():
+            raise ConfigError(f"modes.from_checkpoint: no checkpoint at {modes.from_checkpoint}")
+    if modes.k and (name != "social_lstm" or model.frame != "local"):
+        raise ConfigError("modes.k > 0 needs the `improved` Social-LSTM (recipe=improved, predictor=social_lstm)")
     return Stage2Settings(seed=seed, resume=bool(cfg.resume), predictor=name, data_name=data_name, data=data,
                           synthetic=synthetic, model=model, train=train, scorer_path=scorer_path,
                           n_samples=int(cfg.eval.n_samples), plots=bool(cfg.eval.plots),
                           trajectory_plots=int(cfg.eval.trajectory_plots), recipe=recipe, scorer_kind=kind,
                           scorer_seed=scorer_seed, scorer_temperature=float(temperature),
-                          scorer_nearest_k=nearest_k)
+                          scorer_nearest_k=nearest_k, best_of=best_of_rule(cfg.eval),
+                          sampled_cv=sampled_cv_spreads(cfg.eval), modes=modes)
+
+
+def best_of_rule(node: DictConfig) -> str:
+    """``eval.best_of``, checked (pipelines.evaluate reads it too)."""
+    rule = node.get("best_of", "pedestrian")
+    if rule not in BEST_OF:
+        raise ConfigError(f"eval.best_of must be one of {list(BEST_OF)}, got {rule!r}")
+    return rule
+
+
+def sampled_cv_spreads(node: DictConfig) -> tuple[float, float] | None:
+    """``eval.sampled_cv``'s (heading_std_deg, speed_log_std), or None: both chosen on training windows."""
+    spreads = node.get("sampled_cv") or {}
+    values = [spreads.get("heading_std_deg"), spreads.get("speed_log_std")]
+    if values == [None, None]:
+        return None
+    for key, value in zip(("heading_std_deg", "speed_log_std"), values):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+            raise ConfigError(f"eval.sampled_cv.{key} must be a number >= 0 (or both null: chosen on training "
+                              f"windows), got {value!r}")
+    return float(values[0]), float(values[1])

@@ -17,13 +17,16 @@ from typing import Any
 
 import torch
 
-from attention_rl.artifacts import seed_everything
+from attention_rl.artifacts import atomic_torch_save, seed_everything
 from attention_rl.scorer import SHIPPED_SCORER, build_scorer, code_revision, limited_label
 from predictor.data.eth_ucy import ALL_SCENES, DataConfig, WindowSet, load_split
 from predictor.data.synthetic import make_synthetic_dataset
-from predictor.evaluation.record import BASELINES, evaluation_record, model_metrics
-from predictor.training.checkpoint import load_checkpoint
+from predictor.evaluation.baselines import fit_sampled_cv
+from predictor.evaluation.record import BASELINES, SAMPLED_CV_SEED, evaluation_record, model_metrics
+from predictor.training.attention_cache import scorer_fingerprint
+from predictor.training.checkpoint import CheckpointError, load_checkpoint
 from predictor.training.loop import train
+from predictor.training.modes import ModesConfig, fit_modes
 from predictor.training.run_record import json_ready, write_json
 from predictor.use.plotting import plot_curves, plot_trajectories
 
@@ -53,6 +56,9 @@ class Stage2Settings:
     scorer_seed: int = 0
     scorer_temperature: float = 1.0
     scorer_nearest_k: int | None = None  # attend to the k nearest neighbours only (None: all)
+    best_of: str = "pedestrian"  # best-of-K rule (predictor.evaluation.samples.BEST_OF)
+    sampled_cv: tuple[float, float] | None = None  # sampled CV's spreads; None: chosen on the training windows
+    modes: ModesConfig = dataclasses.field(default_factory=ModesConfig)  # the multimodal head (k=0: none)
 
     def build_scorer(self) -> Any:
         """The scorer of this run (None for fusion=none)."""
@@ -121,6 +127,37 @@ def _torch_threads() -> int:
     return int(torch.get_num_threads())
 
 
+def trained_checkpoint(settings: Stage2Settings, scorer: Any) -> tuple[Any, dict[str, Any]]:
+    """``modes.from_checkpoint``'s model, refused unless it is this run's model config and scorer."""
+    path = Path(settings.modes.from_checkpoint)
+    model, ckpt = load_checkpoint(path)
+    plain = {k: v for k, v in ckpt["model_config"].items() if k not in ("modes", "mode_steps", "mode_hidden")}
+    want = {k: v for k, v in settings.model.to_dict().items() if k not in ("modes", "mode_steps", "mode_hidden")}
+    if plain != want:
+        raise CheckpointError(f"modes.from_checkpoint: {path} is a model of another config "
+                         f"({ {k: v for k, v in plain.items() if want.get(k) != v} }; this run's: "
+                         f"{ {k: want[k] for k in plain if want.get(k) != plain[k]} })")
+    if scorer is not None and ckpt.get("scorer_fingerprint") != scorer_fingerprint(scorer):
+        raise CheckpointError(f"modes.from_checkpoint: {path} was trained with another scorer than this run's "
+                         f"({settings.scorer_label})")
+    return model, ckpt
+
+
+def with_fitted_modes(model: Any, ckpt: dict[str, Any], scorer: Any, sets: dict[str, WindowSet],
+                      settings: Stage2Settings, best: Path) -> tuple[Any, dict[str, Any]]:
+    """The model with its multimodal head fitted on the training split (best epoch on the validation split),
+    written as the run's ``best.pt`` with the head's history (a resumed run fits it again)."""
+    history = fit_modes(model, scorer, sets["train"], sets["val"], settings.modes)
+    best_val = min(h["val_min_ade"] for h in history)
+    ckpt = ckpt | {"model_config": model.config.to_dict(), "model": model.state_dict(),
+                   "modes_history": [h | {"best": best_val} for h in history]}
+    best.parent.mkdir(parents=True, exist_ok=True)
+    atomic_torch_save(ckpt, best)
+    log.info("multimodal head (k=%d, %s): best-of-%d ADE on the validation split %.3f m", settings.modes.k,
+             settings.modes.loss, settings.modes.k, best_val)
+    return model, ckpt
+
+
 def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], study_cell: str | None = None
                ) -> dict[str, Any]:
     """The whole stage for one (fold, predictor, seed): data, training, evaluation; writes and returns what
@@ -138,8 +175,13 @@ def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], 
                               "study_cell": study_cell,
                               # the all-scene model has no held-out scene: it is scored on the val parts
                               "test_split": "val" if settings.data.fold == ALL_SCENES else "test"}
-    reference = evaluation_record(None, test_set)  # constant velocity, linear and the truth's Col-I
+    spreads = settings.sampled_cv or fit_sampled_cv(sets["train"].observed(), sets["train"].future(),
+                                                     settings.n_samples, SAMPLED_CV_SEED)
+    # constant velocity, linear, sampled CV and the truth's Col-I
+    reference = evaluation_record(None, test_set, sampled_cv=spreads, n_samples=settings.n_samples,
+                                  best_of=settings.best_of)
     base = reference["baselines"]
+    base["sampled_constant_velocity"]["spreads_from"] = "config" if settings.sampled_cv else "train split"
 
     if settings.predictor in BASELINES:
         result = base[settings.predictor]  # one pedestrian at a time: alone = with neighbours
@@ -149,17 +191,25 @@ def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], 
                    "per_file": result["per_file"]}
     else:
         scorer = settings.build_scorer()
-        emit, writer = tensorboard_logger(run_dir)
-        history = train(settings.model, settings.train, sets["train"], sets["val"], scorer, run_dir,
-                        resume=settings.resume, logger=emit)
-        writer.close()
         best = Path(run_dir) / settings.train.checkpoint_dir / "best.pt"
-        model, ckpt = load_checkpoint(best)
+        if settings.modes.from_checkpoint is None:
+            emit, writer = tensorboard_logger(run_dir)
+            history = train(settings.model, settings.train, sets["train"], sets["val"], scorer, run_dir,
+                            resume=settings.resume, logger=emit)
+            writer.close()
+            model, ckpt = load_checkpoint(best)
+        else:
+            model, ckpt = trained_checkpoint(settings, scorer)
+            history = list(ckpt.get("history") or [])
+        if settings.modes.k:
+            model, ckpt = with_fitted_modes(model, ckpt, scorer, sets, settings, best)
         log.info("evaluating the best checkpoint (epoch %d) on %d test windows", ckpt["epoch"], len(test_set))
         record |= {"fusion": settings.model.fusion}
         record |= model_metrics(model, test_set, scorer, n_samples=settings.n_samples, seed=settings.seed,
                                 batch_windows=settings.train.eval_batch_windows,
-                                max_pairs=settings.train.eval_max_pairs)
+                                max_pairs=settings.train.eval_max_pairs, best_of=settings.best_of)
+        if settings.modes.k:
+            record |= {"modes": settings.modes.to_dict(), "modes_val_min_ade": ckpt["modes_history"][-1]["best"]}
         record |= {"best_epoch": int(ckpt["epoch"]), "epochs": len(history),
                    "scorer": settings.scorer_label,
                    "scorer_source": None if scorer is None else getattr(scorer, "source", None)}

@@ -103,7 +103,7 @@ def test_evaluate_gives_the_same_metrics_for_every_delimiter(tmp_path, models):
                 "n_trajectories", "per_file", "baselines"):
         assert key in tab
     assert tab["fusion"] == "embed" and tab["n_windows"] == 2 * 5 and tab["n_trajectories"] == 2 * 5 * 4
-    assert set(tab["per_file"]) == {"scene_a", "scene_b"} and set(tab["baselines"]) == {"constant_velocity", "linear"}
+    assert set(tab["per_file"]) == {"scene_a", "scene_b"} and set(tab["baselines"]) == {"constant_velocity", "linear", "sampled_constant_velocity"}
     for other in ("space", "comma"):
         for key in ("ade", "fde", "ade_best_of_3", "n_windows", "per_file", "baselines"):
             assert records[other][key] == tab[key], (other, key)

@@ -10,6 +10,11 @@ neighbours are worth (DESIGN.md, "Evaluation protocol"):
   trajectory of their window (:func:`predictor.evaluation.metrics.collision_rate`), with ``col_pred_alone`` for the
   alone predictions, and the same rate for constant velocity, linear and the ground truth on the very
   same windows.
+
+And what the K samples are worth (:mod:`predictor.evaluation.samples`): best-of-K by ``best_of`` (``pedestrian``,
+the default, or ``scene``; the record names the rule), ``kde_nll``, and the mean error over the samples, for the
+model and for sampled constant velocity (``baselines.sampled_constant_velocity``, its spreads chosen on training
+windows: :func:`predictor.evaluation.baselines.fit_sampled_cv`).
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ from typing import Any, Callable
 import numpy as np
 
 from predictor.data.eth_ucy import WindowSet
-from predictor.evaluation import baselines, metrics
+from predictor.evaluation import baselines, metrics, samples
 from predictor.model.rollout import predict
 
 BASELINES: dict[str, Callable[[np.ndarray, int], np.ndarray]] = {
@@ -35,14 +40,38 @@ def alone(windows: WindowSet) -> WindowSet:
                      report={}, obs_len=windows.obs_len, pred_len=windows.pred_len, dt=windows.dt)
 
 
-def baseline_metrics(test_set: WindowSet) -> dict[str, dict[str, Any]]:
-    """Constant velocity and linear fits on exactly the windows the model is scored on, with Col-I."""
+SampledCV = tuple[float, float]  # (heading_std_deg, speed_log_std)
+SAMPLED_CV_SEED = 0  # sampled constant velocity's draws (and the choice of its spreads) never vary with a run
+
+
+def sample_metrics(draws: np.ndarray, test_set: WindowSet, best_of: str) -> dict[str, Any]:
+    """Best-of-K (by ``best_of``), KDE-NLL and the mean over samples of K draws (K, N, T, 2)."""
+    truth = test_set.future()
+    k = draws.shape[0]
+    b_ade, b_fde = samples.best_of(draws, truth, test_set.window_start, best_of)
+    nll, floored = samples.kde_nll(draws, truth) if k >= 3 else (None, None)
+    mean_ade, mean_fde = samples.sample_mean_errors(draws, truth)
+    return {f"ade_best_of_{k}": float(b_ade.mean()), f"fde_best_of_{k}": float(b_fde.mean()), "best_of": best_of,
+            "kde_nll": nll, "kde_nll_floored": floored, "ade_sample_mean": mean_ade, "fde_sample_mean": mean_fde}
+
+
+def baseline_metrics(test_set: WindowSet, sampled_cv: SampledCV | None = None, n_samples: int = 20,
+                     best_of: str = "pedestrian") -> dict[str, dict[str, Any]]:
+    """Constant velocity and linear fits on exactly the windows the model is scored on, with Col-I; with
+    ``sampled_cv`` spreads, also sampled constant velocity's K-sample figures (drawn with the fixed
+    :data:`SAMPLED_CV_SEED`: like the other baselines, the same for every run of a fold)."""
     truth = test_set.future()
     out = {}
     for name, fn in BASELINES.items():
         pred = fn(test_set.observed(), test_set.pred_len)
         out[name] = metrics.summary(pred, truth, test_set.traj_file_stem)
         out[name]["col_pred"] = metrics.collision_rate(pred, test_set.window_start)
+    if sampled_cv is not None and n_samples:
+        heading, speed = sampled_cv
+        draws = baselines.sampled_constant_velocity(test_set.observed(), test_set.pred_len, n_samples, heading,
+                                                    speed, SAMPLED_CV_SEED)
+        out["sampled_constant_velocity"] = sample_metrics(draws, test_set, best_of) | {
+            "heading_std_deg": float(heading), "speed_log_std": float(speed)}
     return out
 
 
@@ -52,11 +81,15 @@ def ground_truth_collisions(test_set: WindowSet) -> float:
 
 
 def model_metrics(model: Any, test_set: WindowSet, scorer: Any = None, n_samples: int = 20, seed: int = 0,
-                  batch_windows: int = 256, max_pairs: int = 400_000, device: str = "cpu") -> dict[str, Any]:
-    """The model's figures on ``test_set``: ADE/FDE, best-of-N, per file, alone, Col-I, counts."""
+                  batch_windows: int = 256, max_pairs: int = 400_000, device: str = "cpu",
+                  best_of: str = "pedestrian") -> dict[str, Any]:
+    """The model's figures on ``test_set``: ADE/FDE, best-of-N and the other sample figures, per file, alone,
+    Col-I, counts."""
+    if best_of not in samples.BEST_OF:
+        raise ValueError(f"eval.best_of must be one of {list(samples.BEST_OF)}, got {best_of!r}")
     truth = np.asarray(test_set.future(), dtype=np.float64)
     files = test_set.traj_file_stem
-    det, samples = predict(model, test_set, scorer, batch_windows, max_pairs, n_samples, seed, device)
+    det, draws = predict(model, test_set, scorer, batch_windows, max_pairs, n_samples, seed, device)
     solo, _ = predict(model, alone(test_set), scorer, batch_windows, max_pairs, 0, seed, device)
     out: dict[str, Any] = {"ade": metrics.ade(det, truth), "fde": metrics.fde(det, truth),
                            "ade_alone": metrics.ade(solo, truth), "fde_alone": metrics.fde(solo, truth),
@@ -64,10 +97,10 @@ def model_metrics(model: Any, test_set: WindowSet, scorer: Any = None, n_samples
                            "col_pred_alone": metrics.collision_rate(solo, test_set.window_start),
                            "n_windows": int(len(test_set)), "n_trajectories": int(truth.shape[0])}
     per_file = metrics.per_file_metrics(det, truth, files)
-    if samples is not None:
-        b_ade, b_fde = metrics.best_of_k(samples, truth)
-        out[f"ade_best_of_{n_samples}"] = float(b_ade.mean())
-        out[f"fde_best_of_{n_samples}"] = float(b_fde.mean())
+    if draws is not None:
+        out |= sample_metrics(draws, test_set, best_of) | {
+            "samples": "hypotheses" if getattr(model.config, "modes", 0) else "gaussian"}
+        b_ade, b_fde = samples.best_of(draws, truth, test_set.window_start, best_of)
         best = metrics.aggregate_per_file(b_ade, b_fde, files)
         for stem, row in per_file.items():
             row[f"ade_best_of_{n_samples}"] = best[stem]["ade"]
@@ -81,9 +114,11 @@ def model_metrics(model: Any, test_set: WindowSet, scorer: Any = None, n_samples
     return out
 
 
-def evaluation_record(model: Any, test_set: WindowSet, scorer: Any = None, **kwargs: Any) -> dict[str, Any]:
+def evaluation_record(model: Any, test_set: WindowSet, scorer: Any = None, sampled_cv: SampledCV | None = None,
+                      **kwargs: Any) -> dict[str, Any]:
     """Everything metrics.json says about a model on a test set (``model=None``: baselines only)."""
     record: dict[str, Any] = model_metrics(model, test_set, scorer, **kwargs) if model is not None else {}
-    record["baselines"] = baseline_metrics(test_set)
+    record["baselines"] = baseline_metrics(test_set, sampled_cv, kwargs.get("n_samples", 20),
+                                           kwargs.get("best_of", "pedestrian"))
     record["col_gt"] = ground_truth_collisions(test_set)
     return record

@@ -31,6 +31,7 @@ PAPER_ROWS = [
 ]
 MODEL_ORDER = [
     "Constant velocity",
+    "Sampled constant velocity",
     "Linear",
     "Social-LSTM",
     "Attention-Social-LSTM (embed)",
@@ -57,6 +58,8 @@ def model_label(model: str, fusion: str | None, recipe: str | None = None, score
     ``predictor.evaluation.study.scorer_label`` (``default`` is not shown)."""
     if model == "constant_velocity":
         return "Constant velocity"
+    if model == "sampled_constant_velocity":
+        return "Sampled constant velocity"
     if model == "linear":
         return "Linear"
     name = "Social-LSTM" if fusion in (None, "none") else f"Attention-Social-LSTM ({fusion})"
@@ -104,13 +107,15 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
             base
             | {
                 "file": None,
-                "ade": record["ade"],
-                "fde": record["fde"],
+                "ade": record.get("ade"),  # None for sampled constant velocity: it has samples only
+                "fde": record.get("fde"),
                 "ade_best_of_20": record.get("ade_best_of_20"),
                 "fde_best_of_20": record.get("fde_best_of_20"),
                 "ade_alone": record.get("ade_alone"),
                 "fde_alone": record.get("fde_alone"),
                 "col_pred": record.get("col_pred"),
+                "kde_nll": record.get("kde_nll"),
+                "best_of": record.get("best_of"),
                 "n_trajectories": record.get("n_trajectories"),
             }
         )
@@ -140,7 +145,7 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
                 continue
             seen_embedded.add(key)
             # a baseline predicts each pedestrian on its own: alone = with the others
-            add({"ade_alone": baseline["ade"], "fde_alone": baseline["fde"]} | baseline
+            add({"ade_alone": baseline.get("ade"), "fde_alone": baseline.get("fde")} | baseline
                 | {"fold": record["fold"], "model": name, "seed": 0}, model_label(name, None), path)
         if record.get("col_gt") is not None and (record["fold"], GROUND_TRUTH) not in seen_embedded:
             seen_embedded.add((record["fold"], GROUND_TRUTH))

@@ -35,6 +35,7 @@ import torch
 from torch import Tensor
 
 from attention_rl.features import Features, FeatureSpec, frame_axes, last_headings, next_headings
+from predictor.model.modes import Encoding
 from predictor.model.network import (
     Gaussian2D,
     PairIndex,
@@ -193,6 +194,7 @@ class LocalRollout:
     velocities: Tensor | None  # (W, steps, P_max, 2) scorer-input velocities
     headings: Tensor | None  # (W, steps, P_max)
     features: list[Features] = field(default_factory=list)  # per scorer call, if inspect
+    encoding: Encoding | None = None  # what the multimodal head reads (predictor.model.modes)
 
     def gaussians(self, rho_max: float) -> Gaussian2D:
         return gaussian_from_covariance(self.mean_displacements, self.covariances, rho_max)
@@ -269,6 +271,8 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
         out, state = _step(model, disp[:, t], x[:, t], frames_obs[t], state, pairs_k,
                            att_steps[t] if use_att else None)
     assert out is not None
+    encoding = Encoding(hidden=state[0][:N], to_world=(Q @ frames_obs[-1])[:N], last=x_w[:N, -1],
+                        step=torch.where(still[:N, None], torch.zeros_like(x_w[:N, -1]), x_w[:N, -1] - x_w[:N, -2]))
 
     cur_frames, cur_heading, last = frames_obs[-1], heading[-1], x[:, -1]
     cur_d_w, last_w = x_w[:, -1] - x_w[:, -2], x_w[:, -1]  # world: CV is exact there
@@ -335,7 +339,7 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
         mean_displacements=torch.stack(means, dim=1), covariances=covs,
         attention=torch.stack(att_steps)[:, :E] if use_att else None,
         velocities=torch.cat(vel_steps, dim=1) if use_att else None,
-        headings=torch.cat(head_steps, dim=1) if use_att else None, features=feats)
+        headings=torch.cat(head_steps, dim=1) if use_att else None, features=feats, encoding=encoding)
 
 
 def world_covariances(steps: list[tuple[Gaussian2D, Tensor]], copies: int, n: int) -> Tensor:

@@ -82,6 +82,9 @@ class ModelConfig(PlainDict):
     still_speed: float = 0.0  # m/s; observed speeds all below it = standing: predicted exactly still (0 = off)
     sampling: str = "step"  # improved model's samples: step (feed back a draw each step) | trajectory (one
     #                         draw per trajectory, its offsets summed over the steps' covariances)
+    modes: int = 0  # hypotheses of the multimodal head (predictor.model.modes; 0 = none, the samples are Gaussian)
+    mode_steps: int = 12  # steps the head predicts (the windows' pred_len)
+    mode_hidden: int = 128  # the head's hidden layer
 
     def __post_init__(self) -> None:
         if self.fusion not in FUSIONS:
@@ -99,6 +102,15 @@ class ModelConfig(PlainDict):
                              "is predicted by constant velocity, i.e. still)")
         if self.sampling not in SAMPLINGS:
             raise ValueError(f"predictor.sampling must be one of {SAMPLINGS}, got {self.sampling!r}")
+        for name in ("modes", "mode_steps", "mode_hidden"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < (0 if name == "modes"
+                                                                                             else 1):
+                raise ValueError(f"predictor.{name} must be an integer >= {0 if name == 'modes' else 1}, "
+                                 f"got {value!r}")
+        if self.modes == 1 or (self.modes and self.frame != "local"):
+            raise ValueError(f"predictor.modes must be 0 or >= 2 and needs predictor.frame=local (the `improved` "
+                             f"recipe), got modes={self.modes}, frame={self.frame!r}")
         if self.reflect_average and self.frame != "local":
             raise ValueError("predictor.reflect_average=true needs predictor.frame=local")
         for name in ("embedding_dim", "hidden_dim", "grid_size"):
@@ -127,7 +139,6 @@ class ModelConfig(PlainDict):
     @property
     def cell_size(self) -> float:
         return self.neighborhood_size / self.grid_size
-
 
 
 # ----------------------------------------------------------------------------------------------
@@ -283,6 +294,20 @@ def gaussian_from_raw(raw: Tensor, config: ModelConfig) -> Gaussian2D:
 # the network
 
 
+class ModeHead(nn.Module):
+    """The multimodal head (:mod:`predictor.model.modes`): encoding (N, H + 2) -> per hypothesis a residual
+    displacement and a spread per step, and a logit: (N, k * (3 * pred_len + 1))."""
+
+    def __init__(self, hidden_dim: int, k: int, pred_len: int, width: int) -> None:
+        super().__init__()
+        self.k, self.pred_len = k, pred_len
+        self.layers = nn.Sequential(nn.Linear(hidden_dim + 2, width), nn.ReLU(), nn.Linear(width, width), nn.ReLU(),
+                                    nn.Linear(width, k * (3 * pred_len + 1)))
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.layers(x)
+
+
 class SocialLSTM(nn.Module):
     """Social-LSTM with optional attention fusion; one :meth:`step` per frame, batched over windows."""
 
@@ -306,6 +331,14 @@ class SocialLSTM(nn.Module):
             with torch.no_grad():
                 self.output.weight[0:2].zero_()
                 self.output.bias[0:2].zero_()
+        self.modes = ModeHead(H, config.modes, config.mode_steps, config.mode_hidden) if config.modes else None
+
+    def attach_modes(self, k: int, pred_len: int, width: int) -> None:
+        """Give this model a fresh K-hypothesis head (``predictor.training.modes`` fits it on the frozen
+        encoder); its config records it, so a checkpoint of it rebuilds the head."""
+        self.config = dataclasses.replace(self.config, modes=k, mode_steps=pred_len, mode_hidden=width)
+        device = self.output.weight.device
+        self.modes = ModeHead(self.config.hidden_dim, k, pred_len, width).to(device)
 
     @property
     def input_dim(self) -> int:
@@ -398,3 +431,4 @@ class RolloutResult:
     features: list[Features] = field(default_factory=list)  # per step, if inspect=True
     gaussians: Gaussian2D | None = None  # (N, pred_len) world Gaussian of each step (the `improved` model)
     covariances: Tensor | None = None  # (N, pred_len, 2, 2) their covariances, as computed (the `improved` model)
+    encoding: Any = None  # predictor.model.modes.Encoding after the observed frames (the `improved` model)

@@ -18,6 +18,7 @@ from torch import Tensor
 
 from predictor.model.batching import make_batch, size_sorted_batches
 from predictor.model.improved import draw_trajectories, local_rollout, trajectory_samples
+from predictor.model.modes import hypotheses
 from predictor.model.network import PairIndex, RolloutResult, SocialLSTM
 from predictor.model.paper import world_rollout
 
@@ -50,7 +51,8 @@ def rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any 
         model.train(was_training)
     return RolloutResult(predictions=res.predictions, inputs=res.inputs, attention=res.attention,
                          velocities=res.velocities, headings=res.headings, features=res.features,
-                         gaussians=res.gaussians(model.config.rho_max), covariances=res.covariances)
+                         gaussians=res.gaussians(model.config.rho_max), covariances=res.covariances,
+                         encoding=res.encoding)
 
 
 def tile_windows(positions: Tensor, pairs: PairIndex, k: int) -> tuple[Tensor, PairIndex]:
@@ -77,20 +79,27 @@ def sample_rollouts(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scor
 def predict(model: SocialLSTM, windows: Any, scorer: Any, batch_windows: int = 256, max_pairs: int = 400_000,
             n_samples: int = 0, seed: int = 0, device: str = "cpu") -> tuple[np.ndarray, np.ndarray | None]:
     """Deterministic rollouts (N_traj, pred_len, 2) and, if n_samples, sampled ones
-    (n_samples, N_traj, pred_len, 2), in the WindowSet's trajectory order."""
+    (n_samples, N_traj, pred_len, 2), in the WindowSet's trajectory order: with a multimodal head its
+    ``n_samples`` most likely hypotheses (:mod:`predictor.model.modes`), else draws of the rollout's Gaussians."""
     obs_len, pred_len, dt = int(windows.obs_len), int(windows.pred_len), float(windows.dt)
     N = windows.positions.shape[0]
     det = np.zeros((N, pred_len, 2), dtype=np.float32)
     samples = np.zeros((n_samples, N, pred_len, 2), dtype=np.float32) if n_samples else None
     gen = torch.Generator(device=device).manual_seed(int(seed))
     tile = max(1, n_samples)
+    if n_samples and model.config.modes and n_samples > model.config.modes:
+        raise ValueError(f"eval.n_samples={n_samples}: this model's multimodal head has {model.config.modes} "
+                         f"hypotheses (ask for at most that many)")
     for ids in size_sorted_batches(windows, batch_windows, max_pairs):
         b = make_batch(windows, ids)
         obs = b.positions[:, :obs_len].to(device)  # the future frames never leave this function
         pairs = b.pairs.to(device)
         res = rollout(model, obs, pairs, scorer, obs_len, pred_len, dt)
         det[b.rows] = res.predictions.cpu().numpy()
-        if samples is not None and res.covariances is not None and model.config.sampling == "trajectory":
+        if samples is not None and model.config.modes:  # the head's hypotheses, most likely first
+            traj, _ = hypotheses(model, res.encoding, pred_len).ranked()
+            samples[:, b.rows] = traj[:n_samples].cpu().numpy()
+        elif samples is not None and res.covariances is not None and model.config.sampling == "trajectory":
             # the improved model's draws are offsets around this very rollout: no second rollout; drawn
             # per sub-batch as below, so the random stream (and every sample) is the one it always was
             start = 0

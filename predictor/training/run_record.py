@@ -17,6 +17,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from attention_rl.artifacts import atomic_write_text
+from predictor.training.modes import ModesConfig
 
 
 class RunConflictError(ValueError):
@@ -45,7 +46,9 @@ MACHINE_KEYS = ("resume", "train.progress_bar", "train.attention_cache_dir", "tr
 
 # Keys added to the job config after runs were recorded, with the value those runs had implicitly: at that
 # value they are dropped before comparing, so a run recorded without the key is still recognised.
-ADDED_KEYS = {"scorer.nearest_k": None}
+ADDED_KEYS = {"scorer.nearest_k": None, "eval.best_of": "pedestrian",
+              "eval.sampled_cv": {"heading_std_deg": None, "speed_log_std": None},
+              "modes": {k: v for k, v in ModesConfig().to_dict().items() if k != "seed"}}  # no head
 
 
 def _result_config(config: dict[str, Any]) -> dict[str, Any]:

@@ -1,0 +1,92 @@
+"""What K sampled futures are worth: best-of-K per pedestrian or per scene, KDE-NLL, the mean over samples.
+
+Conventions, each labelled wherever it appears (which one a paper used is the question its readers ask first):
+
+* ``best_of=pedestrian`` (Social-STGCNN, Trajectron++ and most later work): every trajectory keeps its own best
+  sample, ADE and FDE minimised separately.
+* ``best_of=scene`` (Social GAN's evaluation): one sample index per window, the one whose errors summed over the
+  window's pedestrians are smallest (ADE and FDE again minimised separately), so the pedestrians of a scene are
+  scored on one joint future.
+* ``kde_nll`` (Trajectron++): a Gaussian KDE (``scipy.stats.gaussian_kde``'s, Scott's bandwidth) fitted to the
+  K samples of each pedestrian at each future step, the negative log-density of the true position, log-density
+  clipped below at -20, averaged over steps and pedestrians, in nats. One addition: every kernel's covariance
+  gets (1 cm)^2 more on its diagonal. Without it a step whose samples all coincide (sampled constant velocity of
+  a standing pedestrian: a third of ETH/UCY's test steps) has no density at all and would have to be dropped,
+  scoring models and baselines on different steps; with it, it scores like a 1 cm kernel. Elsewhere it moves
+  the figure by well under 1 % (kernels there are 10-100 cm wide). ``kde_nll_floored`` counts those steps.
+* ``ade_sample_mean`` / ``fde_sample_mean``: the mean over the samples of each sample's error, where a sampler
+  that runs away shows even when its best sample is good.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from predictor.evaluation.metrics import _as_numpy, displacement_errors
+
+BEST_OF = ("pedestrian", "scene")
+KDE_LOG_PDF_FLOOR = -20.0  # Trajectron++'s lower bound on the log-density of one step
+KDE_MIN_VARIANCE = 1e-4  # m^2: (1 cm)^2 added to every kernel (the module docstring says why)
+
+
+def best_of_k_scene(samples: Any, truth: Any, window_start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-trajectory ADE and FDE (N,) of the sample that is best for its whole window (one index per window
+    for ADE, one for FDE); their mean is Social GAN's best-of-K."""
+    errors = displacement_errors(_as_numpy(samples), truth)  # (K, N, T)
+    ade_k, fde_k = errors.mean(axis=-1), errors[..., -1]  # (K, N)
+    start = np.asarray(window_start, dtype=np.int64)
+    if start.ndim != 1 or start[0] != 0 or start[-1] != ade_k.shape[1] or np.any(np.diff(start) < 1):
+        raise ValueError(f"window_start must run from 0 to {ade_k.shape[1]} in increasing steps")
+    out = []
+    for per_k in (ade_k, fde_k):
+        summed = np.add.reduceat(per_k, start[:-1], axis=1)  # (K, W)
+        best = summed.argmin(axis=0)  # (W,)
+        rows = np.repeat(best, np.diff(start))
+        out.append(per_k[rows, np.arange(per_k.shape[1])])
+    return out[0], out[1]
+
+
+def best_of(samples: Any, truth: Any, window_start: np.ndarray, rule: str = "pedestrian"
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-trajectory best-of-K ADE and FDE (N,) under ``rule`` (:data:`BEST_OF`)."""
+    if rule == "pedestrian":
+        errors = displacement_errors(_as_numpy(samples), truth)
+        return errors.mean(axis=-1).min(axis=0), errors[..., -1].min(axis=0)
+    if rule == "scene":
+        return best_of_k_scene(samples, truth, window_start)
+    raise ValueError(f"eval.best_of must be one of {list(BEST_OF)}, got {rule!r}")
+
+
+def kde_nll(samples: Any, truth: Any) -> tuple[float, int]:
+    """(mean KDE negative log-likelihood in nats, number of (pedestrian, step) cells whose samples span less than
+    a plane, scored with the variance floor alone).
+
+    ``scipy.stats.gaussian_kde``'s estimate (Scott's factor K^(-1/6) in 2-D on the samples' unbiased
+    covariance) plus :data:`KDE_MIN_VARIANCE`, evaluated for all cells at once: scipy fits one KDE per call,
+    2.5 ms a cell, about 12 minutes for the UNIV test set. ``tests/test_samples.py`` checks it against scipy."""
+    samples, truth = _as_numpy(samples), _as_numpy(truth)
+    if samples.ndim != 4 or samples.shape[1:] != truth.shape or samples.shape[0] < 3:
+        raise ValueError(f"samples must be (K >= 3, N, T, 2) matching truth (N, T, 2), got {samples.shape} "
+                         f"and {truth.shape}")
+    K = samples.shape[0]
+    centred = samples - samples.mean(axis=0)
+    cov = np.einsum("knti,kntj->ntij", centred, centred) / (K - 1) * K ** (-2.0 / 6.0)  # (N, T, 2, 2)
+    spread_det = cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] ** 2
+    floored = int((spread_det <= 1e-12 * (cov[..., 0, 0] + cov[..., 1, 1]) ** 2).sum())
+    cov = cov + KDE_MIN_VARIANCE * np.eye(2)
+    det = cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] ** 2
+    inv = np.stack((np.stack((cov[..., 1, 1], -cov[..., 0, 1]), -1),
+                    np.stack((-cov[..., 0, 1], cov[..., 0, 0]), -1)), -2) / det[..., None, None]
+    diff = truth[None] - samples  # (K, N, T, 2)
+    q = np.einsum("knti,ntij,kntj->knt", diff, inv, diff)
+    log_kernel = -0.5 * q - np.log(2.0 * np.pi) - 0.5 * np.log(det)[None]
+    peak = log_kernel.max(axis=0)
+    log_pdf = peak + np.log(np.exp(log_kernel - peak[None]).sum(axis=0)) - np.log(K)
+    return float(-np.maximum(log_pdf, KDE_LOG_PDF_FLOOR).mean()), floored
+
+
+def sample_mean_errors(samples: Any, truth: Any) -> tuple[float, float]:
+    """(ADE, FDE) averaged over every sample of every trajectory."""
+    errors = displacement_errors(_as_numpy(samples), truth)
+    return float(errors.mean()), float(errors[..., -1].mean())

@@ -1,0 +1,119 @@
+"""The multimodal decoder: K whole-trajectory hypotheses with their probabilities, from the `improved` encoder.
+
+The deterministic rollout (:mod:`predictor.model.improved`) gives one future, the mean; its Gaussian samples
+spread as a random walk around it. This head gives K distinct futures instead (keep on, turn, slow down, stop):
+from the LSTM state after the last observed frame and the last observed step, both in the target's own frame,
+one MLP (:class:`predictor.model.network.ModeHead`) outputs K trajectories as residuals on constant velocity and
+K logits. Encoder, social tensor and attention input are the network's own and unchanged; so is the
+deterministic prediction, which stays the mean rollout.
+
+Two training objectives (``ModesConfig.loss``, :mod:`predictor.training.modes`):
+
+* ``wta``: winner-takes-all over the K hypotheses (Social GAN's variety loss, relaxed: the winner gets weight
+  1 - eps, the others share eps, so no hypothesis is left untrained), plus cross-entropy of the logits on the
+  winner: the probabilities say how often each hypothesis is the best one.
+* ``mixture``: the negative log-likelihood of the true trajectory under the mixture of the K hypotheses, each an
+  isotropic Gaussian per step with its own spread.
+
+Nothing here sees a future frame: the head reads the encoding of the observed frames only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from predictor.model.network import SocialLSTM
+
+MODE_LOSSES = ("wta", "mixture")
+LOG_SIGMA_RANGE = (-4.0, 2.0)  # metres: per-step spread of a mixture component, clamped to [1.8 cm, 7.4 m]
+
+
+@dataclass
+class Encoding:
+    """What the head reads of a rollout after its observed frames (the scene's copy, not its mirror)."""
+
+    hidden: Tensor  # (N, H) LSTM state after the last observed frame
+    to_world: Tensor  # (N, 2, 2) each target's own frame at its last observed frame -> world (columns x, y)
+    last: Tensor  # (N, 2) last observed position, world
+    step: Tensor  # (N, 2) last observed displacement, world; 0 for a standing pedestrian (as the mean rollout)
+
+    def rows(self, index: Tensor) -> "Encoding":
+        return Encoding(*(t.index_select(0, index) for t in (self.hidden, self.to_world, self.last, self.step)))
+
+    @staticmethod
+    def cat(parts: list["Encoding"]) -> "Encoding":
+        return Encoding(*(torch.cat(ts) for ts in zip(*((p.hidden, p.to_world, p.last, p.step) for p in parts))))
+
+
+@dataclass
+class Hypotheses:
+    """K futures per trajectory (world), their logits and (``mixture``) per-step spreads."""
+
+    trajectories: Tensor  # (N, K, pred_len, 2)
+    logits: Tensor  # (N, K)
+    log_sigma: Tensor  # (N, K, pred_len)
+
+    @property
+    def probabilities(self) -> Tensor:
+        return torch.softmax(self.logits, dim=-1)
+
+    def ranked(self) -> tuple[Tensor, Tensor]:
+        """(K, N, pred_len, 2) trajectories, most likely first, and their (K, N) probabilities."""
+        p = self.probabilities
+        order = torch.argsort(p, dim=-1, descending=True)
+        traj = torch.gather(self.trajectories, 1, order[..., None, None].expand_as(self.trajectories))
+        return traj.transpose(0, 1), torch.gather(p, 1, order).t()
+
+
+def head_inputs(enc: Encoding) -> Tensor:
+    """(N, H + 2): the LSTM state and the last step in the target's own frame (rotation invariant)."""
+    local_step = torch.einsum("ni,nij->nj", enc.step, enc.to_world)
+    return torch.cat((enc.hidden, local_step), dim=-1)
+
+
+def hypotheses(model: SocialLSTM, enc: Encoding, pred_len: int) -> Hypotheses:
+    """The head's K trajectories: in the target's own frame, step k's displacement is the last observed step
+    plus a learned residual (so an untrained head's output layer at 0 is constant velocity, K times), summed
+    over the steps and rotated back to the world."""
+    head = model.modes
+    if head is None:
+        raise ValueError("this model has no multimodal head (predictor.modes=0)")
+    if pred_len != head.pred_len:
+        raise ValueError(f"the multimodal head predicts {head.pred_len} steps, asked for {pred_len}")
+    K, N = head.k, enc.hidden.shape[0]
+    raw = head(head_inputs(enc))  # (N, K * (3 * pred_len + 1))
+    residual = raw[:, :K * pred_len * 2].view(N, K, pred_len, 2)
+    log_sigma = raw[:, K * pred_len * 2:K * pred_len * 3].view(N, K, pred_len).clamp(*LOG_SIGMA_RANGE)
+    logits = raw[:, K * pred_len * 3:]
+    local_step = torch.einsum("ni,nij->nj", enc.step, enc.to_world)
+    local = torch.cumsum(local_step[:, None, None, :] + residual, dim=2)
+    world = enc.last[:, None, None, :] + torch.einsum("nktj,nij->nkti", local, enc.to_world)
+    return Hypotheses(world, logits, log_sigma)
+
+
+def mode_loss(hyp: Hypotheses, truth: Tensor, kind: str = "wta", eps: float = 0.05,
+              ce_weight: float = 0.1) -> tuple[Tensor, dict[str, float]]:
+    """Training loss of the head on true futures (N, pred_len, 2) (the module docstring says which and why)."""
+    if kind not in MODE_LOSSES:
+        raise ValueError(f"modes.loss must be one of {MODE_LOSSES}, got {kind!r}")
+    sq = ((hyp.trajectories - truth[:, None]) ** 2).sum(-1)  # (N, K, T)
+    ade_k = torch.sqrt(sq + 1e-12).mean(-1)  # (N, K)
+    min_ade = float(ade_k.detach().min(dim=1).values.mean())
+    K = ade_k.shape[1]
+    if kind == "wta":
+        winner = ade_k.detach().argmin(dim=1)
+        weights = torch.full_like(ade_k, eps / max(K - 1, 1))
+        weights.scatter_(1, winner[:, None], 1.0 - eps if K > 1 else 1.0)
+        regression = (weights * ade_k).sum(dim=1).mean()
+        ce = torch.nn.functional.cross_entropy(hyp.logits, winner)
+        return regression + ce_weight * ce, {"min_ade": min_ade, "ce": float(ce.detach())}
+    # mixture: isotropic 2-D Gaussian per step and component
+    var = torch.exp(2.0 * hyp.log_sigma)
+    log_step = -sq / (2.0 * var) - 2.0 * hyp.log_sigma - math.log(2.0 * math.pi)
+    log_mix = torch.log_softmax(hyp.logits, dim=-1) + log_step.sum(-1)  # (N, K)
+    nll = -torch.logsumexp(log_mix, dim=-1).mean() / truth.shape[1]  # per step
+    return nll, {"min_ade": min_ade, "nll": float(nll.detach())}

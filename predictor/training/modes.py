@@ -1,0 +1,150 @@
+"""Fitting the multimodal head (:mod:`predictor.model.modes`) on a trained `improved` model's frozen encoder.
+
+The encoder's state after the observed frames is computed once per trajectory (eval mode, no gradient), so the
+head trains in seconds and the deterministic prediction stays the trained model's, bit for bit. The epoch kept
+is the one with the best best-of-K ADE on the validation split (time-split parts of the training scenes, never
+the test scene). One seed drives the head's initialisation and the minibatch order.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from predictor.data.eth_ucy import WindowSet
+from predictor.model.batching import make_batch, size_sorted_batches
+from predictor.model.improved import local_rollout
+from predictor.model.modes import MODE_LOSSES, Encoding, hypotheses, mode_loss
+from predictor.model.network import PlainDict, SocialLSTM
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class ModesConfig(PlainDict):
+    """The head and how it is fitted (conf/modes/: ``modes.k=0`` fits none)."""
+
+    k: int = 0  # hypotheses per trajectory (0 = no multimodal head)
+    loss: str = "wta"  # wta | mixture (predictor.model.modes)
+    hidden: int = 128  # the head's hidden layer
+    epochs: int = 40
+    lr: float = 0.002
+    batch: int = 256  # trajectories per update
+    weight_decay: float = 0.0
+    eps: float = 0.05  # relaxed winner-takes-all: the weight the K - 1 others share
+    ce_weight: float = 0.1  # wta: weight of the logits' cross-entropy on the winner
+    seed: int = 0
+    from_checkpoint: str | None = None  # a trained `improved` checkpoint: fit its head instead of training a model
+
+    def __post_init__(self) -> None:
+        for name in ("k", "hidden", "epochs", "batch", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < (0 if name in (
+                    "k", "seed") else 1):
+                raise ValueError(f"modes.{name} must be an integer >= {0 if name in ('k', 'seed') else 1}, "
+                                 f"got {value!r}")
+        if self.k == 1:
+            raise ValueError("modes.k must be 0 (no head) or >= 2")
+        if self.loss not in MODE_LOSSES:
+            raise ValueError(f"modes.loss must be one of {MODE_LOSSES}, got {self.loss!r}")
+        for name in ("lr", "weight_decay", "eps", "ce_weight"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+                raise ValueError(f"modes.{name} must be a number >= 0, got {value!r}")
+        if not self.lr > 0 or not self.eps < 1:
+            raise ValueError(f"modes.lr must be > 0 and modes.eps < 1, got {self.lr}, {self.eps}")
+
+
+@torch.no_grad()
+def encode_windows(model: SocialLSTM, windows: WindowSet, scorer: Any, batch_windows: int = 256,
+                   max_pairs: int = 400_000) -> Encoding:
+    """The encoding of every trajectory of ``windows``, in its trajectory order (observed frames only)."""
+    if not model.config.stepwise_frames:
+        raise ValueError("the multimodal head needs an `improved` model (predictor.frame=local)")
+    was = model.training
+    model.eval()
+    parts, rows = [], []
+    try:
+        for ids in size_sorted_batches(windows, batch_windows, max_pairs):
+            b = make_batch(windows, ids)
+            r = local_rollout(model, b.positions[:, :windows.obs_len], b.pairs, scorer, windows.obs_len, 1,
+                              float(windows.dt))
+            parts.append(r.encoding)
+            rows.append(torch.from_numpy(b.rows))
+    finally:
+        model.train(was)
+    order = torch.argsort(torch.cat(rows))
+    return Encoding.cat(parts).rows(order)
+
+
+def best_of_k_ade(model: SocialLSTM, enc: Encoding, truth: Tensor, chunk: int = 4096) -> float:
+    """Best-of-K ADE (per pedestrian) of the head's hypotheses."""
+    total = 0.0
+    with torch.no_grad():
+        for s in range(0, truth.shape[0], chunk):
+            idx = torch.arange(s, min(s + chunk, truth.shape[0]))
+            hyp = hypotheses(model, enc.rows(idx), truth.shape[1])
+            err = torch.linalg.vector_norm(hyp.trajectories - truth[idx, None], dim=-1).mean(-1)
+            total += float(err.min(dim=1).values.sum())
+    return total / max(truth.shape[0], 1)
+
+
+def fit_modes(model: SocialLSTM, scorer: Any, train_set: WindowSet, val_set: WindowSet, cfg: ModesConfig,
+              logger: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+    """Attach a fresh K-hypothesis head to ``model`` and fit it with the encoder frozen; the head ends at its
+    best validation epoch. Returns one record per epoch (``min_ade`` on train, ``val_min_ade``)."""
+    if cfg.k < 2:
+        raise ValueError("modes.k must be >= 2 to fit a multimodal head")
+    pred_len = int(train_set.pred_len)
+    torch.manual_seed(cfg.seed)
+    model.attach_modes(cfg.k, pred_len, cfg.hidden)
+    enc_train = encode_windows(model, train_set, scorer)
+    enc_val = encode_windows(model, val_set, scorer)
+    truth_train = torch.as_tensor(train_set.future(), dtype=torch.float32)
+    truth_val = torch.as_tensor(val_set.future(), dtype=torch.float32)
+    head = model.modes
+    opt = torch.optim.AdamW(head.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    steps = cfg.epochs * math.ceil(truth_train.shape[0] / cfg.batch)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, steps))
+    history: list[dict[str, Any]] = []
+    best, best_state = math.inf, None
+    for epoch in range(cfg.epochs):
+        order = np.random.default_rng([cfg.seed, epoch]).permutation(truth_train.shape[0])
+        head.train()
+        total, count = 0.0, 0
+        for s in range(0, len(order), cfg.batch):
+            idx = torch.from_numpy(order[s:s + cfg.batch])
+            loss, parts = mode_loss(hypotheses(model, enc_train.rows(idx), pred_len), truth_train[idx], cfg.loss,
+                                    cfg.eps, cfg.ce_weight)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += parts["min_ade"] * len(idx)
+            count += len(idx)
+        head.eval()
+        val = best_of_k_ade(model, enc_val, truth_val)
+        record = {"epoch": epoch + 1, "min_ade": total / max(count, 1), "val_min_ade": val}
+        history.append(record)
+        if logger is not None:
+            logger(record)
+        else:
+            log.info("modes epoch %d: train best-of-%d ADE %.3f, val %.3f", epoch + 1, cfg.k, record["min_ade"], val)
+        if val < best:
+            best, best_state = val, {k: v.detach().clone() for k, v in head.state_dict().items()}
+    assert best_state is not None
+    head.load_state_dict(best_state)
+    head.eval()
+    return history
+
+
+def with_modes_config(model_config: Any, cfg: ModesConfig, pred_len: int) -> Any:
+    """The model config a checkpoint records for a model with this head."""
+    return dataclasses.replace(model_config, modes=cfg.k, mode_steps=pred_len, mode_hidden=cfg.hidden)
