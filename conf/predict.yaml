@@ -10,6 +10,8 @@ input: null            # the trajectory file (required)
 output: null           # predictions CSV; null = <input stem>_predictions.csv beside the input
 sliding: false         # false: predict at the input's last frame; true: at every frame
 plot: false            # a PNG of the last predicted scene beside the output (<output stem>.png)
+n_samples: 0           # K > 0: also K futures per pedestrian in <output stem>_samples.csv (frame, ped, sample,
+                       # probability, step, x, y): a multimodal model's K most likely hypotheses, else Gaussian draws
 fill: false            # true: input is a TrajNet-style file ('?' for x y); output (default <input stem>_filled<suffix>)
                        # is the input with every '?' row filled, known rows unchanged (no sliding, plot, homography,
                        # frame_step or resample_dt: the file's own coordinates and frame grid)

@@ -4,7 +4,8 @@
 [scorer.path=...] [data.delimiter=...] [data.frame_step=...] [data.homography=...]``
 
 Writes ``output`` (columns ``frame, ped, step, x, y, sigma_x, sigma_y, rho``), ``<output stem>_attention.csv``
-(``frame, ped, neighbor, weight``) and with ``plot=true`` ``<output stem>.png``. All the work is
+(``frame, ped, neighbor, weight``), with ``n_samples=K`` ``<output stem>_samples.csv`` (``frame, ped, sample,
+probability, step, x, y``: K futures per pedestrian) and with ``plot=true`` ``<output stem>.png``. All the work is
 :class:`predictor.use.api.Predictor`'s (the Python API); this file only maps the config onto it.
 
 ``fill=true [fill_short=cv]``: ``input`` is a TrajNet-style test file (``?`` for the positions to predict);
@@ -69,7 +70,7 @@ def fill_paths(cfg: DictConfig) -> tuple[Path, Path]:
         if value is not None:
             raise ConfigError(f"data.{key}={value!r} cannot be used with fill=true: the '?' rows are filled "
                               f"in the file's own coordinates and frame grid; leave data.{key} unset")
-    for key in ("sliding", "plot"):
+    for key in ("sliding", "plot", "n_samples"):
         if cfg.get(key):
             raise ConfigError(f"{key}=true cannot be used with fill=true (fill predicts each pedestrian's "
                               f"'?' rows from its last known frame and writes only the filled file)")
@@ -117,11 +118,22 @@ def run(cfg: DictConfig):
     source, output = output_paths(cfg)
     set_threads(cfg.num_threads)
     predictor = load_predictor(cfg, data)
-    result = predictor.predict_file_result(source, sliding=bool(cfg.sliding))
+    n_samples = cfg.get("n_samples", 0)
+    if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 0:
+        raise ConfigError(f"n_samples={n_samples!r} must be an integer >= 0")
+    try:
+        result = predictor.predict_file_result(source, sliding=bool(cfg.sliding), n_samples=n_samples)
+    except ValueError as error:
+        if not str(error).startswith("n_samples"):
+            raise
+        raise ConfigError(str(error)) from error
     csv_path, attention_path = result.write(output)
     log.info("wrote %d predictions (%d trajectories x %d steps) to %s and %d attention weights to %s",
              len(result.predictions), result.report["predicted"], data.pred_len, csv_path, len(result.attention),
              attention_path)
+    if result.samples is not None:
+        log.info("wrote %d futures per pedestrian (%s) to %s", n_samples, result.report["samples"],
+                 result.samples_path(output))
     if cfg.plot:
         if result.report["predicted"]:
             png = result.plot(output.with_suffix(".png"))

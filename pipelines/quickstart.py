@@ -117,7 +117,13 @@ def summary_table(stage1_dir: Path, stage2_dir: Path) -> str:
     rows.append(f"| 2 (test, fold {stage2['fold']}, {stage2['n_trajectories']} trajectories) | {label} | | | "
                 f"{_fmt(stage2['ade'])} | {_fmt(stage2['fde'])} |")
     for name, base in stage2.get("baselines", {}).items():
-        rows.append(f"| 2 (same windows) | {name} | | | {_fmt(base['ade'])} | {_fmt(base['fde'])} |")
+        if "ade" in base:
+            rows.append(f"| 2 (same windows) | {name} | | | {_fmt(base['ade'])} | {_fmt(base['fde'])} |")
+    for name, part in ((label, stage2), ("sampled_constant_velocity",
+                                         stage2.get("baselines", {}).get("sampled_constant_velocity") or {})):
+        if part.get("ade_best_of_20") is not None:  # per pedestrian unless the record says otherwise
+            rows.append(f"| 2 (best-of-20, {part.get('best_of', 'pedestrian')}) | {name} | | | "
+                        f"{_fmt(part['ade_best_of_20'])} | {_fmt(part['fde_best_of_20'])} |")
     return "\n".join(rows)
 
 

@@ -126,8 +126,11 @@ def stage2_settings(cfg: DictConfig) -> Stage2Settings:
             raise ConfigError("modes.from_checkpoint needs modes.k >= 2 (the head it fits)")
         if not Path(modes.from_checkpoint).is_file():
             raise ConfigError(f"modes.from_checkpoint: no checkpoint at {modes.from_checkpoint}")
-    if modes.k and (name != "social_lstm" or model.frame != "local"):
-        raise ConfigError("modes.k > 0 needs the `improved` Social-LSTM (recipe=improved, predictor=social_lstm)")
+    if modes.k and name == "social_lstm" and model.frame != "local":
+        raise ConfigError("modes.k > 0 needs the `improved` Social-LSTM (recipe=improved); set modes.k=0")
+    if modes.k and name == "social_lstm" and int(cfg.eval.n_samples) > modes.k:
+        raise ConfigError(f"eval.n_samples={cfg.eval.n_samples} > modes.k={modes.k}: the samples of a model with a "
+                          f"multimodal head are its hypotheses")
     return Stage2Settings(seed=seed, resume=bool(cfg.resume), predictor=name, data_name=data_name, data=data,
                           synthetic=synthetic, model=model, train=train, scorer_path=scorer_path,
                           n_samples=int(cfg.eval.n_samples), plots=bool(cfg.eval.plots),

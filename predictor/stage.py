@@ -190,6 +190,8 @@ def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], 
                    "n_windows": len(test_set), "n_trajectories": test_set.n_trajectories,
                    "per_file": result["per_file"]}
     else:
+        if settings.train.num_threads:  # train() sets it too; a head fitted on a given checkpoint needs it here
+            torch.set_num_threads(int(settings.train.num_threads))
         scorer = settings.build_scorer()
         best = Path(run_dir) / settings.train.checkpoint_dir / "best.pt"
         if settings.modes.from_checkpoint is None:

@@ -259,7 +259,7 @@ def test_a_control_checkpoint_rebuilds_its_scorer_and_checks_it() -> None:
 def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_path: Path) -> None:
     """results/attention_study.csv's (improved, zara1, embed, default+nearest5, 0) row and pipelines.evaluate on
     the shipped predictor/assets/zara1_embed.pt agree: the shipped model is the study's seed-0 model of the
-    default recipe (the trained scorer on each target's 5 nearest neighbours)."""
+    default recipe (the trained scorer on each target's 5 nearest neighbours), plus a multimodal head."""
     import subprocess
     import sys
 
@@ -272,5 +272,7 @@ def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_pat
                     "data=eth_ucy", "data.fold=zara1", f"hydra.run.dir={tmp_path}"], cwd=repo, check=True,
                    capture_output=True)
     record = json.loads((tmp_path / "metrics.json").read_text())
-    for key in STUDY_COLUMNS[5:]:
+    # the deterministic figures: the shipped model's 20 samples are its multimodal head's since issue 23
+    # (the head leaves the mean rollout untouched), the study's were Gaussian draws
+    for key in [c for c in STUDY_COLUMNS[5:] if "best_of" not in c]:
         assert record[key] == pytest.approx(float(row.iloc[0][key]), abs=2e-6), key

@@ -345,7 +345,8 @@ def test_shipped_models_load_with_their_scorer_and_say_what_they_score(path):
 
 
 def test_shipped_models_stay_light():
-    """Eleven models (five folds x {embed, none} + all_scenes) without optimizer state: about 1 MB each."""
+    """Eleven models (five folds x {embed, none} + all_scenes) without optimizer state: about 1 MB each, 1.8 MB
+    with a 20-hypothesis head (the embed ones and all_scenes)."""
     files = list((REPO / "predictor" / "assets").glob("*.pt"))
-    assert all(p.stat().st_size < 1.5e6 for p in files)
-    assert sum(p.stat().st_size for p in (REPO / "predictor" / "assets").glob("*")) < 16e6
+    assert all(p.stat().st_size < 2.0e6 for p in files)
+    assert sum(p.stat().st_size for p in (REPO / "predictor" / "assets").glob("*")) < 20e6

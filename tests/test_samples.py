@@ -216,3 +216,34 @@ def test_bad_modes_settings_name_their_key() -> None:
     with pytest.raises(ValueError, match="predictor.modes"):
         ModelConfig(modes=4)  # the paper's world-frame model has no head
     assert Encoding  # the head's input type is public (predict's callers build none themselves)
+
+
+def _walkers_table(n_frames: int = 10) -> "pd.DataFrame":
+    import pandas as pd
+
+    rng = np.random.default_rng(12)
+    rows = []
+    for ped in range(3):
+        start, vel = rng.uniform(0, 4, 2), rng.uniform(-1.2, 1.2, 2) * 0.4
+        rows += [(k * 10, ped + 1, *(start + vel * k)) for k in range(n_frames)]
+    return pd.DataFrame(rows, columns=["frame", "ped", "x", "y"])
+
+
+def test_predict_writes_k_futures_with_their_probabilities(tmp_path) -> None:
+    from predictor.use.api import SAMPLE_COLUMNS, Predictor
+
+    model = _improved(seed=3, modes=5)
+    result = Predictor(model).predict_result(_walkers_table(), n_samples=4)
+    s = result.samples
+    assert list(s.columns) == list(SAMPLE_COLUMNS) and len(s) == 4 * 3 * 12
+    per_ped = s.groupby(["ped", "sample"])["probability"].first().groupby("ped").sum()
+    assert ((per_ped > 0) & (per_ped <= 1 + 1e-9)).all()  # the 4 most likely of 5 hypotheses
+    first = s[s["sample"] == 0].groupby("ped")["probability"].first()
+    assert (first >= s.groupby("ped")["probability"].max() - 1e-12).all()  # ranked, most likely first
+    csv, _ = result.write(tmp_path / "out.csv")
+    assert result.samples_path(csv).is_file() and result.plot(tmp_path / "out.png").is_file()
+    gaussian = Predictor(_improved(seed=3)).predict_result(_walkers_table(), n_samples=3)
+    assert gaussian.report["samples"] == "gaussian" and np.allclose(gaussian.samples["probability"], 1 / 3)
+    assert Predictor(model).predict_result(_walkers_table()).samples is None
+    with pytest.raises(ValueError, match="n_samples"):
+        Predictor(model).predict_result(_walkers_table(), n_samples=6)

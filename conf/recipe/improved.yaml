@@ -10,6 +10,9 @@ predictor:
   reflect_average: true     # the scene and its mirror image averaged: exact reflection equivariance
   still_speed: 0.05         # m/s: observed speeds all below it = standing, predicted exactly still
   sampling: trajectory      # best-of-20 draws: one correlated draw per trajectory (chosen on HOTEL validation)
+modes:
+  k: 20                     # a 20-hypothesis head fitted on the trained encoder (predictor/model/modes.py, issue 23):
+  loss: wta                 # the 20 samples of best-of-20 and predict's n_samples; the mean rollout is unchanged
 scorer:
   nearest_k: 5              # attend to each target's 5 nearest neighbours (stage 1 trains the scorer on crowds of
   #                           five): as accurate as every neighbour in the attention study (-0.5 % ADE [-1.0, +0.0]

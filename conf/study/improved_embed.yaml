@@ -8,3 +8,5 @@ predictor:
 scorer:
   kind: trained
   nearest_k: null   # every neighbour: the study ran before the improved recipe's default became 5
+modes:
+  k: 0      # no multimodal head: the study ran before the improved recipe had one (issue 23)

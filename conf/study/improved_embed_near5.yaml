@@ -10,3 +10,5 @@ predictor:
 scorer:
   kind: trained
   nearest_k: 5
+modes:
+  k: 0      # no multimodal head: the study ran before the improved recipe had one (issue 23)

@@ -52,7 +52,8 @@ class ReportError(ValueError):
     """A metrics.json that cannot be used, named by its path (a user error: pipelines.cli answers it in one line)."""
 
 
-def model_label(model: str, fusion: str | None, recipe: str | None = None, scorer: str | None = None) -> str:
+def model_label(model: str, fusion: str | None, recipe: str | None = None, scorer: str | None = None,
+                modes: dict[str, Any] | None = None) -> str:
     """One display name per (model, fusion, recipe, scorer) so seeds of the same variant pool together; runs
     without a recorded recipe are the paper's (they predate the recipes); ``scorer`` is
     ``predictor.evaluation.study.scorer_label`` (``default`` is not shown)."""
@@ -70,6 +71,8 @@ def model_label(model: str, fusion: str | None, recipe: str | None = None, score
             tags.append(f"{base} scorer")
         if limit:
             tags.append(f"nearest-{limit}")
+    if modes and modes.get("k"):
+        tags.append(f"{modes['k']} hypotheses, {modes.get('loss', 'wta')}")
     return f"{name} [{', '.join(tags)}]" if tags else name
 
 
@@ -115,6 +118,7 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
                 "fde_alone": record.get("fde_alone"),
                 "col_pred": record.get("col_pred"),
                 "kde_nll": record.get("kde_nll"),
+                "ade_sample_mean": record.get("ade_sample_mean"),
                 "best_of": record.get("best_of"),
                 "n_trajectories": record.get("n_trajectories"),
             }
@@ -136,8 +140,8 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
     # newer records (with Col-I, col_gt) first: their baseline blocks are the complete ones
     records.sort(key=lambda item: item[1].get("col_gt") is None)
     for path, record in records:
-        add(record, model_label(record["model"], record.get("fusion"), record.get("recipe"), scorer_label(record)),
-            path)
+        add(record, model_label(record["model"], record.get("fusion"), record.get("recipe"), scorer_label(record),
+                                record.get("modes")), path)
         for name, baseline in (record.get("baselines") or {}).items():
             key = (record["fold"], name)
             # Deterministic baselines are identical across seeds and variants: count them once per fold.
@@ -154,25 +158,50 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def neighbour_table(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per fold and model (mean over seeds): ADE, ADE with every pedestrian predicted alone, and Col-I
-    (the share of predicted trajectories that collide, TrajNet++'s 0.2 m), plus their five-fold averages."""
+NEIGHBOUR_KEYS = ("ade", "ade_alone", "fde", "fde_alone", "col_pred")
+SAMPLE_KEYS = ("kde_nll", "ade_sample_mean")
+
+
+def fold_means(runs: pd.DataFrame, keys: tuple[str, ...]) -> pd.DataFrame:
+    """Per fold and model, the mean over seeds of ``keys``, plus their five-fold averages (AVG: only for a model
+    with every fold)."""
     folds = runs[runs["file"].isna()] if "file" in runs else runs
     records = []
     for fold in [f for f in FOLD_ORDER if f in set(folds["fold"])]:
         for model, part in folds[folds["fold"] == fold].groupby("model", sort=False):
             records.append({"scene": FOLD_LABELS[fold], "model": model,
-                            **{key: pd.to_numeric(part.get(key), errors="coerce").mean()
-                               for key in ("ade", "ade_alone", "fde", "fde_alone", "col_pred")},
+                            **{key: pd.to_numeric(part.get(key), errors="coerce").mean() for key in keys},
                             "n_seeds": len(part)})
     table = pd.DataFrame(records)
     if table.empty:
         return table
     n = table["scene"].nunique()
-    averages = [{"scene": "AVG", "model": model, **part[["ade", "ade_alone", "fde", "fde_alone", "col_pred"]]
-                 .mean(skipna=False).to_dict(), "n_seeds": int(part["n_seeds"].min())}
+    averages = [{"scene": "AVG", "model": model, **part[list(keys)].mean(skipna=False).to_dict(),
+                 "n_seeds": int(part["n_seeds"].min())}
                 for model, part in table.groupby("model", sort=False) if len(part) == n]
     return pd.concat([table, pd.DataFrame(averages)], ignore_index=True)
+
+
+def neighbour_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per fold and model (mean over seeds): ADE, ADE with every pedestrian predicted alone, and Col-I
+    (the share of predicted trajectories that collide, TrajNet++'s 0.2 m), plus their five-fold averages."""
+    table = fold_means(runs, NEIGHBOUR_KEYS)
+    return table[table["model"] != "Sampled constant velocity"] if not table.empty else table  # samples only
+
+
+def sample_markdown(table: pd.DataFrame) -> str:
+    """'KDE-NLL / mean ADE over the samples' cells: how likely the truth is under the samples, and whether a
+    sampler runs away."""
+    if table.empty or table["kde_nll"].isna().all():
+        return ""
+    order = [m for m in MODEL_ORDER if m in set(table["model"])] + sorted(set(table["model"]) - set(MODEL_ORDER))
+    order = [m for m in order if table[table["model"] == m]["kde_nll"].notna().any()]
+
+    def cell(r: pd.Series, model: str) -> str:
+        return "-" if r["kde_nll"] != r["kde_nll"] else f"{r['kde_nll']:.2f} / {r['ade_sample_mean']:.2f}"
+
+    return _grid_markdown(table, "Samples: KDE-NLL (nats, lower is better) / mean ADE over the samples (m)",
+                          order, cell)
 
 
 def neighbour_markdown(table: pd.DataFrame) -> str:
@@ -316,10 +345,19 @@ def stage2_sections(sweep_dir: Path, out_dir: Path, written: dict[str, Path]) ->
         neighbours.to_csv(out_dir / "results_neighbours.csv", index=False)
         written["neighbours"] = out_dir / "results_neighbours.csv"
         sections.append(neighbour_markdown(neighbours))
+    rules = sorted(set(runs["best_of"].dropna())) if "best_of" in runs else []
+    rule = {"pedestrian": "per pedestrian: each trajectory its best of the 20 samples",
+            "scene": "per scene: one of the 20 samples for a whole window, the best summed over its pedestrians"}
+    best_note = "best-of-20 (" + ("; ".join(rule[r] for r in rules) if rules else
+                                  "minimum over the 20 samples for each trajectory") + ")"
+    samples_table = fold_means(runs, SAMPLE_KEYS)
+    if not samples_table.empty and samples_table["kde_nll"].notna().any():
+        samples_table.to_csv(out_dir / "results_samples.csv", index=False)
+        written["samples"] = out_dir / "results_samples.csv"
+        sections.append(sample_markdown(samples_table))
     for metric_pair, suffix, note in (
         (("ade", "fde"), "", "deterministic"),
-        (("ade_best_of_20", "fde_best_of_20"), "_best_of_20",
-         "best-of-20 sampled rollouts (minimum over the 20 samples for each trajectory)"),
+        (("ade_best_of_20", "fde_best_of_20"), "_best_of_20", best_note),
     ):
         tables = summarise(runs, metric_pair)
         for name, title in (("folds", "Five leave-one-scene-out folds"),

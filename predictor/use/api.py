@@ -35,8 +35,9 @@ import torch
 
 from attention_rl.scorer import SHIPPED_SCORER, FrozenScorer, load_scorer
 from predictor.data.own_files import FilesConfig, Scenes, observed_scenes, prepare_table, read_file
+from predictor.model.modes import hypotheses
 from predictor.model.network import Gaussian2D, PairIndex, RolloutResult, SocialLSTM
-from predictor.model.rollout import rollout
+from predictor.model.rollout import rollout, sample_rollouts
 from predictor.training.attention_cache import scorer_fingerprint
 from predictor.training.checkpoint import load_checkpoint
 
@@ -47,6 +48,7 @@ DEFAULT_CHECKPOINT = REPO_ROOT / "predictor" / "assets" / "all_scenes.pt"
 DEFAULT_SCORER = SHIPPED_SCORER
 PREDICTION_COLUMNS = ("frame", "ped", "step", "x", "y", "sigma_x", "sigma_y", "rho")
 ATTENTION_COLUMNS = ("frame", "ped", "neighbor", "weight")
+SAMPLE_COLUMNS = ("frame", "ped", "sample", "probability", "step", "x", "y")
 BATCH_SCENES = 256  # scenes per rollout call (memory bound in sliding mode)
 MAX_PAIRS = 400_000  # padded (target, neighbour) slots per rollout call, as predictor.training.loop's evaluation
 SHORT_TRACKS_LOGGED = 20  # the log names this many too-short tracks; the report lists them all
@@ -164,15 +166,24 @@ class PredictionResult:
     scenes: Scenes
     table: pd.DataFrame  # the prepared input (meters, dt grid) the scenes were cut from
     report: dict = field(default_factory=dict)
+    samples: pd.DataFrame | None = None  # SAMPLE_COLUMNS: K futures per pedestrian (n_samples=K), else None
 
     def write(self, output: str | os.PathLike) -> tuple[Path, Path]:
-        """``output`` (CSV of predictions) and ``<output stem>_attention.csv`` beside it."""
+        """``output`` (CSV of predictions) and ``<output stem>_attention.csv`` beside it (and with samples,
+        ``<output stem>_samples.csv``)."""
         output = Path(output)
         output.parent.mkdir(parents=True, exist_ok=True)
         attention_path = output.with_name(f"{output.stem}_attention.csv")
         self.predictions.to_csv(output, index=False)
         self.attention.to_csv(attention_path, index=False)
+        if self.samples is not None:
+            self.samples.to_csv(self.samples_path(output), index=False)
         return output, attention_path
+
+    @staticmethod
+    def samples_path(output: str | os.PathLike) -> Path:
+        output = Path(output)
+        return output.with_name(f"{output.stem}_samples.csv")
 
     def plot(self, path: str | os.PathLike, frame: int | None = None) -> Path:
         """The scene ending at ``frame`` (default: the last one): observed tracks, predicted means with
@@ -214,27 +225,38 @@ class Predictor:
         """Predictions for a trajectory file, read with this predictor's data options."""
         return self.predict_file_result(path, sliding).predictions
 
-    def predict_file_result(self, path: str | os.PathLike, sliding: bool = False) -> PredictionResult:
+    def predict_file_result(self, path: str | os.PathLike, sliding: bool = False,
+                            n_samples: int = 0) -> PredictionResult:
         table = read_file(path, self.data)  # delimiter, homography, frame_step / resampling applied here
-        return self._predict_prepared(table, sliding, str(path))
+        return self._predict_prepared(table, sliding, str(path), n_samples=n_samples)
 
     def predict_result(self, df: pd.DataFrame, sliding: bool = False, source: str = "DataFrame",
-                       pred_len: int | None = None) -> PredictionResult:
+                       pred_len: int | None = None, n_samples: int = 0) -> PredictionResult:
         """Predictions, attention and report for a table (this predictor's data options applied).
 
         ``pred_len`` (default: ``data.pred_len``) rolls out further, e.g. to fill a TrajNet file whose
-        pedestrians have more unknown rows than 12; the first steps do not depend on it."""
-        return self._predict_prepared(prepare_table(df, self.data, source), sliding, source, pred_len)
+        pedestrians have more unknown rows than 12; the first steps do not depend on it. ``n_samples=K`` adds K
+        futures per pedestrian (``PredictionResult.samples``): a multimodal model's K most likely hypotheses
+        with their probabilities, else K draws of its Gaussians (probability 1/K each), seeded by ``seed``."""
+        return self._predict_prepared(prepare_table(df, self.data, source), sliding, source, pred_len, n_samples)
 
     # ------------------------------------------------------------------------------------------
     def _predict_prepared(self, table: pd.DataFrame, sliding: bool, source: str,
-                          pred_len: int | None = None) -> PredictionResult:
+                          pred_len: int | None = None, n_samples: int = 0, seed: int = 0) -> PredictionResult:
         obs_len, dt = self.data.obs_len, self.data.step_seconds
         if pred_len is None:
             pred_len = self.data.pred_len
         elif isinstance(pred_len, bool) or not isinstance(pred_len, (int, np.integer)) or pred_len < 1:
             raise ValueError(f"pred_len={pred_len!r} must be a positive integer or None")
         pred_len = int(pred_len)
+        heads = self.model.config.modes
+        if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 0 or (
+                heads and n_samples > heads):
+            raise ValueError(f"n_samples={n_samples!r} must be an integer >= 0"
+                             + (f" and at most this model's {heads} hypotheses" if heads else ""))
+        if n_samples and heads and pred_len != self.model.config.mode_steps:
+            raise ValueError(f"n_samples: the multimodal head predicts {self.model.config.mode_steps} steps, "
+                             f"not pred_len={pred_len}")
         scenes = observed_scenes(table, obs_len, sliding)
         report = dict(scenes.report)
         _log_coverage(source, report)
@@ -243,6 +265,9 @@ class Predictor:
         sig = np.zeros((n, pred_len, 2), dtype=np.float32)
         rho = np.zeros((n, pred_len), dtype=np.float32)
         att_parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        draws = np.zeros((n_samples, n, pred_len, 2), dtype=np.float32)
+        probability = np.full((n_samples, n), 1.0 / max(n_samples, 1), dtype=np.float64)
+        generator = torch.Generator(device=self.device).manual_seed(int(seed))
         starts = scenes.starts
         for a, b in _chunks(scenes.sizes):
             rows = np.arange(starts[a], starts[b])
@@ -252,6 +277,13 @@ class Predictor:
             xy[rows] = result.predictions.cpu().numpy()
             sig[rows] = gaussian.sigma.cpu().numpy()
             rho[rows] = gaussian.rho.cpu().numpy()
+            if n_samples and heads:
+                with torch.no_grad():
+                    traj, prob = hypotheses(self.model, result.encoding, pred_len).ranked()
+                draws[:, rows], probability[:, rows] = traj[:n_samples].cpu().numpy(), prob[:n_samples].cpu().numpy()
+            elif n_samples:
+                draws[:, rows] = sample_rollouts(self.model, obs, pairs, self.scorer, n_samples, generator, obs_len,
+                                                 pred_len, dt).cpu().numpy()
             if result.attention is not None:
                 i, j = pairs.i.cpu().numpy() + starts[a], pairs.j.cpu().numpy() + starts[a]
                 att_parts.append((i, j, result.attention[obs_len - 1].cpu().numpy()))
@@ -271,9 +303,19 @@ class Predictor:
         else:
             attention = pd.DataFrame({c: pd.Series(dtype=np.int64 if c != "weight" else np.float64)
                                       for c in ATTENTION_COLUMNS})
+        samples = None
+        if n_samples:
+            samples = pd.DataFrame({
+                "frame": np.tile(np.repeat(frame, pred_len), n_samples),
+                "ped": np.tile(np.repeat(scenes.ped_ids, pred_len), n_samples),
+                "sample": np.repeat(np.arange(n_samples), n * pred_len),
+                "probability": np.repeat(probability.reshape(-1), pred_len),
+                "step": np.tile(step, n * n_samples), "x": draws[..., 0].reshape(-1).astype(np.float64),
+                "y": draws[..., 1].reshape(-1).astype(np.float64)}, columns=list(SAMPLE_COLUMNS))
         report.update({"source": source, "fusion": self.model.config.fusion, "dt": dt,
-                       "attention_rows": int(len(attention))})
-        return PredictionResult(predictions, attention, scenes, table, report)
+                       "attention_rows": int(len(attention)), "n_samples": int(n_samples),
+                       "samples": None if not n_samples else ("hypotheses" if heads else "gaussian")})
+        return PredictionResult(predictions, attention, scenes, table, report, samples)
 
 
 def _chunks(sizes: np.ndarray) -> list[tuple[int, int]]:

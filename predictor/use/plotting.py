@@ -50,7 +50,14 @@ def plot_scene(result: Any, path: Path, frame: int | None = None) -> Path:
         if w >= ATTENTION_MIN_WEIGHT:
             ax.plot(*zip(last[int(a)], last[int(b)]), color="tab:orange", alpha=0.5,
                     linewidth=ATTENTION_MAX_WIDTH * float(w), solid_capstyle="round")
+    drawn = result.samples[result.samples["frame"] == frame] if result.samples is not None else None
     for k, p in enumerate(ped_ids):
+        if drawn is not None:  # the K futures, more opaque the more likely
+            for _, future in drawn[drawn["ped"] == p].groupby("sample"):
+                future = future.sort_values("step")
+                ax.plot(np.r_[obs[k, -1, 0], future["x"].to_numpy()], np.r_[obs[k, -1, 1], future["y"].to_numpy()],
+                        color="tab:blue", linewidth=0.7,
+                        alpha=float(np.clip(0.15 + 2.0 * future["probability"].iloc[0], 0.15, 0.9)))
         ax.plot(obs[k, :, 0], obs[k, :, 1], "k.-", linewidth=1)
         ax.annotate(str(int(p)), obs[k, -1], fontsize=7, xytext=(3, 3), textcoords="offset points")
         mine = pred[pred["ped"] == p].sort_values("step")
@@ -62,7 +69,8 @@ def plot_scene(result: Any, path: Path, frame: int | None = None) -> Path:
         for x, y, wd, ht, an in zip(mine["x"], mine["y"], width, height, angle):
             ax.add_patch(Ellipse((x, y), wd, ht, angle=an, fill=False, color="tab:red", alpha=0.35, linewidth=0.8))
     ax.set_title(f"frame {frame}: observed (black), predicted mean and 1-sigma of each step (red), "
-                 f"attention (orange width)", fontsize=8)
+                 f"attention (orange width)" + (", samples (blue, opacity = probability)" if drawn is not None
+                                                 else ""), fontsize=8)
     ax.set_aspect("equal")
     ax.autoscale_view()
     ax.set_xlabel("x (m)")

@@ -4,3 +4,5 @@ train:
   epochs: 2
 eval:
   trajectory_plots: 2
+modes:
+  epochs: 10  # the multimodal head (recipe=improved): a quarter of its full fit
