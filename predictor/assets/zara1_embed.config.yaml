@@ -1,5 +1,5 @@
 # Hydra config of the run that made this model. Its command line was
-#   python -m pipelines.stage2_predict seed=0 study=improved_embed_near5 data.fold=zara1 train.num_threads=1 train.progress_bar=False eval.plots=False resume=True
+#   python -m pipelines.stage2_predict data.fold=zara1 modes.loss=wta modes.from_checkpoint=predictor/assets/$\{data.fold\}_embed.pt modes.k=20 eval.plots=False train.progress_bar=False train.num_threads=1 resume=True
 # scorer fingerprint f50d6e959bfec27b489db00c500c8fc74e88b826df2e2ee1f2c9273ac65d073c (shipped as attention_rl/assets/scorer.pt when exported)
 train:
   lr: 0.001
@@ -26,8 +26,19 @@ train:
   augment: reflect
   patience: 0
   mirror_in_training: false
+modes:
+  k: 20
+  loss: wta
+  hidden: 128
+  epochs: 40
+  lr: 0.002
+  batch: 256
+  weight_decay: 0.0
+  eps: 0.05
+  ce_weight: 0.1
+  from_checkpoint: predictor/assets/${data.fold}_embed.pt
 seed: 0
-study_cell: improved_embed_near5
+study_cell: null
 resume: true
 scorer:
   kind: trained
@@ -37,6 +48,10 @@ scorer:
   nearest_k: 5
 eval:
   n_samples: 20
+  best_of: pedestrian
+  sampled_cv:
+    heading_std_deg: null
+    speed_log_std: null
   plots: false
   trajectory_plots: 4
 data:
@@ -64,6 +79,9 @@ predictor:
   reflect_average: true
   still_speed: 0.05
   sampling: trajectory
+  modes: 0
+  mode_steps: 12
+  mode_hidden: 128
   name: social_lstm
 recipe_name: improved
 preset_name: paper
