@@ -29,18 +29,26 @@ from predictor.data.own_files import FilesConfig
 log = logging.getLogger("predict")
 
 
-def output_paths(cfg: DictConfig) -> tuple[Path, Path]:
-    """(input file, predictions CSV); the CSV defaults to ``<input stem>_predictions.csv`` beside the input."""
+def _input_and_output(cfg: DictConfig, what: str, default_name: str) -> tuple[Path, Path]:
+    """(input file, output file): ``input`` must exist, ``output`` defaults to ``default_name`` (a format string
+    of the input's stem and suffix) beside it and must not be the input."""
     if cfg.input in (None, ""):
-        raise ConfigError("input is required: input=/path/to/trajectories.txt")
+        raise ConfigError(f"input is required: input=/path/to/{what}")
     source = Path(cfg.input).expanduser()
     if not source.is_file():
         raise ConfigError(f"input={cfg.input!r}: no such file")
-    output = Path(cfg.output).expanduser() if cfg.output else source.with_name(f"{source.stem}_predictions.csv")
-    if output.suffix.lower() != ".csv":
-        raise ConfigError(f"output={cfg.output!r} must be a .csv file")
+    output = (Path(cfg.output).expanduser() if cfg.output
+              else source.with_name(default_name.format(stem=source.stem, suffix=source.suffix)))
     if output.resolve() == source.resolve():
         raise ConfigError(f"output={cfg.output!r} would overwrite the input")
+    return source, output
+
+
+def output_paths(cfg: DictConfig) -> tuple[Path, Path]:
+    """(input file, predictions CSV); the CSV defaults to ``<input stem>_predictions.csv`` beside the input."""
+    source, output = _input_and_output(cfg, "trajectories.txt", "{stem}_predictions.csv")
+    if output.suffix.lower() != ".csv":
+        raise ConfigError(f"output={cfg.output!r} must be a .csv file")
     return source, output
 
 
@@ -72,16 +80,9 @@ def fill_paths(cfg: DictConfig) -> tuple[Path, Path]:
                               f"in the file's own coordinates and frame grid; leave data.{key} unset")
     for key in ("sliding", "plot", "n_samples"):
         if cfg.get(key):
-            raise ConfigError(f"{key}=true cannot be used with fill=true (fill predicts each pedestrian's "
+            raise ConfigError(f"{key}={cfg.get(key)} cannot be used with fill=true (fill predicts each pedestrian's "
                               f"'?' rows from its last known frame and writes only the filled file)")
-    source = Path(cfg.input).expanduser()
-    if not source.is_file():
-        raise ConfigError(f"input={cfg.input!r}: no such file")
-    output = Path(cfg.output).expanduser() if cfg.output else source.with_name(
-        f"{source.stem}_filled{source.suffix}")
-    if output.resolve() == source.resolve():
-        raise ConfigError(f"output={cfg.output!r} would overwrite the input")
-    return source, output
+    return _input_and_output(cfg, "trajnet_test_file.txt", "{stem}_filled{suffix}")
 
 
 def load_predictor(cfg: DictConfig, data: FilesConfig):

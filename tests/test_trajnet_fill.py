@@ -213,7 +213,7 @@ def test_fill_options_are_checked_before_any_work(tmp_path, compose):
     cases = [(["fill_short=linear"], "fill_short"), (["data.homography=H.txt"], "data.homography"),
              (["data.frame_step=2"], "data.frame_step"), (["data.resample_dt=0.4", "data.frame_dt=0.1"],
                                                           "data.resample_dt"),
-             (["sliding=true"], "sliding"), (["plot=true"], "plot"),
+             (["sliding=true"], "sliding"), (["plot=true"], "plot"), (["n_samples=3"], "n_samples"),
              ([f"output={source}"], "overwrite the input")]
     for overrides, named in cases:
         with pytest.raises(ConfigError, match=named):
