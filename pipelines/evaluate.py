@@ -90,6 +90,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         raise ConfigError(f"no evaluation window in the data ({kind}): a window needs "
                           f"{windows.obs_len + windows.pred_len} consecutive frames of at least "
                           f"{cfg.data.get('min_peds', 2)} pedestrians; see {run_dir / 'data_report.json'}")
+    spreads_from = ("config" if spreads is not None
+                    else "train split" if kind == "eth_ucy" else "all scenes' train split")
     if spreads is None:  # chosen on training windows: the fold's, or for your own files every ETH/UCY scene's
         train = training_windows(cfg, fold if kind == "eth_ucy" else ALL_SCENES)
         spreads = fit_sampled_cv(train.observed(), train.future(), int(cfg.eval.n_samples), SAMPLED_CV_SEED)
@@ -101,6 +103,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
+    record["baselines"]["sampled_constant_velocity"]["spreads_from"] = spreads_from  # as stage 2 runs record it
     write_json(run_dir / "metrics.json", record)
     base = record["baselines"]
     log.info("%s on %s (%d windows, %d trajectories): ADE %.3f m, FDE %.3f m (constant velocity %.3f / %.3f, "

@@ -32,6 +32,7 @@ from predictor.use.plotting import plot_curves, plot_trajectories
 
 log = logging.getLogger("stage2")
 
+HEAD_FIELDS = ("modes", "mode_steps", "mode_hidden")  # ModelConfig's multimodal head: fitted anew by modes.k
 DEFAULT_SCORER = SHIPPED_SCORER  # what a run of fusion embed or weighted uses unless scorer.path says otherwise
 
 
@@ -122,8 +123,6 @@ def _device_name(settings: Stage2Settings) -> str:
 
 
 def _torch_threads() -> int:
-    import torch
-
     return int(torch.get_num_threads())
 
 
@@ -131,8 +130,8 @@ def trained_checkpoint(settings: Stage2Settings, scorer: Any) -> tuple[Any, dict
     """``modes.from_checkpoint``'s model, refused unless it is this run's model config and scorer."""
     path = Path(settings.modes.from_checkpoint)
     model, ckpt = load_checkpoint(path)
-    plain = {k: v for k, v in ckpt["model_config"].items() if k not in ("modes", "mode_steps", "mode_hidden")}
-    want = {k: v for k, v in settings.model.to_dict().items() if k not in ("modes", "mode_steps", "mode_hidden")}
+    plain = {k: v for k, v in ckpt["model_config"].items() if k not in HEAD_FIELDS}
+    want = {k: v for k, v in settings.model.to_dict().items() if k not in HEAD_FIELDS}
     if plain != want:
         raise CheckpointError(f"modes.from_checkpoint: {path} is a model of another config "
                          f"({ {k: v for k, v in plain.items() if want.get(k) != v} }; this run's: "

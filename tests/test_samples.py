@@ -4,6 +4,7 @@ multimodal head: reference values computed independently, properties, leakage, b
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 from _stage2_synth import synthetic_windows
@@ -218,9 +219,7 @@ def test_bad_modes_settings_name_their_key() -> None:
     assert Encoding  # the head's input type is public (predict's callers build none themselves)
 
 
-def _walkers_table(n_frames: int = 10) -> "pd.DataFrame":
-    import pandas as pd
-
+def _walkers_table(n_frames: int = 10) -> pd.DataFrame:
     rng = np.random.default_rng(12)
     rows = []
     for ped in range(3):

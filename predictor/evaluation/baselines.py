@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from predictor.evaluation.samples import best_of
+from predictor.evaluation.metrics import best_of_k
 
 
 def _check_obs(obs: np.ndarray, pred_len: int) -> np.ndarray:
@@ -72,10 +72,9 @@ def fit_sampled_cv(observed: np.ndarray, future: np.ndarray, n_samples: int = 20
     if observed.shape[0] > max_trajectories:
         keep = np.sort(np.random.default_rng(seed).choice(observed.shape[0], max_trajectories, replace=False))
         observed, future = observed[keep], future[keep]
-    one_window = np.array([0, observed.shape[0]])
     scores = {}
     for heading in SAMPLED_CV_HEADINGS_DEG:
         for speed in SAMPLED_CV_SPEED_LOG_STDS:
             draws = sampled_constant_velocity(observed, future.shape[1], n_samples, heading, speed, seed)
-            scores[heading, speed] = float(best_of(draws, future, one_window, "pedestrian")[0].mean())
+            scores[heading, speed] = float(best_of_k(draws, future)[0].mean())
     return min(scores, key=scores.__getitem__)

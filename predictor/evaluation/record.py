@@ -44,15 +44,18 @@ SampledCV = tuple[float, float]  # (heading_std_deg, speed_log_std)
 SAMPLED_CV_SEED = 0  # sampled constant velocity's draws (and the choice of its spreads) never vary with a run
 
 
-def sample_metrics(draws: np.ndarray, test_set: WindowSet, best_of: str) -> dict[str, Any]:
-    """Best-of-K (by ``best_of``), KDE-NLL and the mean over samples of K draws (K, N, T, 2)."""
+def sample_metrics(draws: np.ndarray, test_set: WindowSet, best_of: str
+                   ) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
+    """Best-of-K (by ``best_of``), KDE-NLL and the mean over samples of K draws (K, N, T, 2), and the
+    per-trajectory best-of-K ADE and FDE (N,) behind the first (the per-file figures use them)."""
     truth = test_set.future()
     k = draws.shape[0]
     b_ade, b_fde = samples.best_of(draws, truth, test_set.window_start, best_of)
     nll, floored = samples.kde_nll(draws, truth) if k >= 3 else (None, None)
     mean_ade, mean_fde = samples.sample_mean_errors(draws, truth)
-    return {f"ade_best_of_{k}": float(b_ade.mean()), f"fde_best_of_{k}": float(b_fde.mean()), "best_of": best_of,
-            "kde_nll": nll, "kde_nll_floored": floored, "ade_sample_mean": mean_ade, "fde_sample_mean": mean_fde}
+    record = {f"ade_best_of_{k}": float(b_ade.mean()), f"fde_best_of_{k}": float(b_fde.mean()), "best_of": best_of,
+              "kde_nll": nll, "kde_nll_floored": floored, "ade_sample_mean": mean_ade, "fde_sample_mean": mean_fde}
+    return record, b_ade, b_fde
 
 
 def baseline_metrics(test_set: WindowSet, sampled_cv: SampledCV | None = None, n_samples: int = 20,
@@ -70,7 +73,7 @@ def baseline_metrics(test_set: WindowSet, sampled_cv: SampledCV | None = None, n
         heading, speed = sampled_cv
         draws = baselines.sampled_constant_velocity(test_set.observed(), test_set.pred_len, n_samples, heading,
                                                     speed, SAMPLED_CV_SEED)
-        out["sampled_constant_velocity"] = sample_metrics(draws, test_set, best_of) | {
+        out["sampled_constant_velocity"] = sample_metrics(draws, test_set, best_of)[0] | {
             "heading_std_deg": float(heading), "speed_log_std": float(speed)}
     return out
 
@@ -98,9 +101,8 @@ def model_metrics(model: Any, test_set: WindowSet, scorer: Any = None, n_samples
                            "n_windows": int(len(test_set)), "n_trajectories": int(truth.shape[0])}
     per_file = metrics.per_file_metrics(det, truth, files)
     if draws is not None:
-        out |= sample_metrics(draws, test_set, best_of) | {
-            "samples": "hypotheses" if getattr(model.config, "modes", 0) else "gaussian"}
-        b_ade, b_fde = samples.best_of(draws, truth, test_set.window_start, best_of)
+        figures, b_ade, b_fde = sample_metrics(draws, test_set, best_of)
+        out |= figures | {"samples": "hypotheses" if getattr(model.config, "modes", 0) else "gaussian"}
         best = metrics.aggregate_per_file(b_ade, b_fde, files)
         for stem, row in per_file.items():
             row[f"ade_best_of_{n_samples}"] = best[stem]["ade"]

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from predictor.evaluation.metrics import _as_numpy, displacement_errors
+from predictor.evaluation.metrics import _as_numpy, best_of_k, displacement_errors
 
 BEST_OF = ("pedestrian", "scene")
 KDE_LOG_PDF_FLOOR = -20.0  # Trajectron++'s lower bound on the log-density of one step
@@ -51,8 +51,7 @@ def best_of(samples: Any, truth: Any, window_start: np.ndarray, rule: str = "ped
             ) -> tuple[np.ndarray, np.ndarray]:
     """Per-trajectory best-of-K ADE and FDE (N,) under ``rule`` (:data:`BEST_OF`)."""
     if rule == "pedestrian":
-        errors = displacement_errors(_as_numpy(samples), truth)
-        return errors.mean(axis=-1).min(axis=0), errors[..., -1].min(axis=0)
+        return best_of_k(samples, truth)
     if rule == "scene":
         return best_of_k_scene(samples, truth, window_start)
     raise ValueError(f"eval.best_of must be one of {list(BEST_OF)}, got {rule!r}")

@@ -69,10 +69,9 @@ class Hypotheses:
         return traj.transpose(0, 1), torch.gather(p, 1, order).t()
 
 
-def head_inputs(enc: Encoding) -> Tensor:
-    """(N, H + 2): the LSTM state and the last step in the target's own frame (rotation invariant)."""
-    local_step = torch.einsum("ni,nij->nj", enc.step, enc.to_world)
-    return torch.cat((enc.hidden, local_step), dim=-1)
+def local_step(enc: Encoding) -> Tensor:
+    """(N, 2): the last observed step in the target's own frame (rotation invariant)."""
+    return torch.einsum("ni,nij->nj", enc.step, enc.to_world)
 
 
 def hypotheses(model: SocialLSTM, enc: Encoding, pred_len: int) -> Hypotheses:
@@ -85,12 +84,12 @@ def hypotheses(model: SocialLSTM, enc: Encoding, pred_len: int) -> Hypotheses:
     if pred_len != head.pred_len:
         raise ValueError(f"the multimodal head predicts {head.pred_len} steps, asked for {pred_len}")
     K, N = head.k, enc.hidden.shape[0]
-    raw = head(head_inputs(enc))  # (N, K * (3 * pred_len + 1))
+    step = local_step(enc)
+    raw = head(torch.cat((enc.hidden, step), dim=-1))  # (N, K * (3 * pred_len + 1)): the state and the last step
     residual = raw[:, :K * pred_len * 2].view(N, K, pred_len, 2)
     log_sigma = raw[:, K * pred_len * 2:K * pred_len * 3].view(N, K, pred_len).clamp(*LOG_SIGMA_RANGE)
     logits = raw[:, K * pred_len * 3:]
-    local_step = torch.einsum("ni,nij->nj", enc.step, enc.to_world)
-    local = torch.cumsum(local_step[:, None, None, :] + residual, dim=2)
+    local = torch.cumsum(step[:, None, None, :] + residual, dim=2)
     world = enc.last[:, None, None, :] + torch.einsum("nktj,nij->nkti", local, enc.to_world)
     return Hypotheses(world, logits, log_sigma)
 

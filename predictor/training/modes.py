@@ -8,7 +8,6 @@ the test scene). One seed drives the head's initialisation and the minibatch ord
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -144,7 +143,3 @@ def fit_modes(model: SocialLSTM, scorer: Any, train_set: WindowSet, val_set: Win
     head.eval()
     return history
 
-
-def with_modes_config(model_config: Any, cfg: ModesConfig, pred_len: int) -> Any:
-    """The model config a checkpoint records for a model with this head."""
-    return dataclasses.replace(model_config, modes=cfg.k, mode_steps=pred_len, mode_hidden=cfg.hidden)

@@ -237,7 +237,7 @@ class Predictor:
         ``pred_len`` (default: ``data.pred_len``) rolls out further, e.g. to fill a TrajNet file whose
         pedestrians have more unknown rows than 12; the first steps do not depend on it. ``n_samples=K`` adds K
         futures per pedestrian (``PredictionResult.samples``): a multimodal model's K most likely hypotheses
-        with their probabilities, else K draws of its Gaussians (probability 1/K each), seeded by ``seed``."""
+        with their probabilities, else K draws of its Gaussians (probability 1/K each, a fixed seed)."""
         return self._predict_prepared(prepare_table(df, self.data, source), sliding, source, pred_len, n_samples)
 
     # ------------------------------------------------------------------------------------------
