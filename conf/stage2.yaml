@@ -53,6 +53,18 @@ eval:
     #                    and its speed scaled by lognormal(0, speed_log_std), one draw per sample
     heading_std_deg: null  # null (both): chosen on this run's training windows, never a test scene
     speed_log_std: null
+  per_type: true       # per_type in metrics.json: the figures of each TrajNet++ category (static, linear,
+  #                      interacting and its sub-types, non-interacting; predictor.evaluation.categories)
+  categories:          # get_type's thresholds (TrajNet++'s defaults)
+    static_threshold: 1.0   # m moved over the window: static below it
+    linear_threshold: 0.5   # m between the Kalman prediction's and the true last position: linear below it
+    inter_pos_range: 15.0   # deg either side of the heading: a neighbour ahead ...
+    inter_dist_thresh: 5.0  # m: ... and this near interacts
+    grp_dist_thresh: 0.8    # m: a group walks this close on average ...
+    grp_std_thresh: 0.2     # m: ... with the distance this steady
+  category_workers: 2  # processes that categorise a file no cache holds (about 0.1 s a pedestrian)
+  category_cache_dir: ${hydra:runtime.cwd}/.cache/categories  # keyed by the windows' contents (the ETH/UCY
+  #                      test sets' entries ship in predictor/datasets/eth_ucy/categories/)
   plots: true          # training curves and trajectory plots in the run directory
   trajectory_plots: 4  # how many test windows to draw
 

@@ -24,7 +24,7 @@ from omegaconf import DictConfig
 from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, set_threads
 from pipelines.schema import register
-from predictor.data.own_files import FilesConfig
+from predictor.data.own_files import NDJSON_SUFFIX, FilesConfig
 
 log = logging.getLogger("predict")
 
@@ -45,10 +45,13 @@ def _input_and_output(cfg: DictConfig, what: str, default_name: str) -> tuple[Pa
 
 
 def output_paths(cfg: DictConfig) -> tuple[Path, Path]:
-    """(input file, predictions CSV); the CSV defaults to ``<input stem>_predictions.csv`` beside the input."""
-    source, output = _input_and_output(cfg, "trajectories.txt", "{stem}_predictions.csv")
-    if output.suffix.lower() != ".csv":
-        raise ConfigError(f"output={cfg.output!r} must be a .csv file")
+    """(input file, predictions file); it defaults to ``<input stem>_predictions.csv`` beside the input
+    (``.ndjson`` for an ndjson input: TrajNet++'s format, either may be asked for)."""
+    ndjson = Path(str(cfg.get("input") or "")).suffix.lower() == NDJSON_SUFFIX
+    source, output = _input_and_output(cfg, "trajectories.txt",
+                                       "{stem}_predictions" + (NDJSON_SUFFIX if ndjson else ".csv"))
+    if output.suffix.lower() not in (".csv", NDJSON_SUFFIX):
+        raise ConfigError(f"output={cfg.output!r} must be a .csv or .ndjson file")
     return source, output
 
 

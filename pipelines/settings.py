@@ -21,6 +21,7 @@ from crowdenv.env import EnvConfig
 from pipelines.config import ConfigError, build, require_int, require_positive
 from predictor.data.eth_ucy import DataConfig, resolve_data_root
 from predictor.data.synthetic import SyntheticConfig
+from predictor.evaluation.categories import CategoryRules, PerTypeSettings
 from predictor.evaluation.samples import BEST_OF
 from predictor.model.network import ModelConfig
 from predictor.stage import DEFAULT_SCORER, Stage2Settings
@@ -137,7 +138,22 @@ def stage2_settings(cfg: DictConfig) -> Stage2Settings:
                           trajectory_plots=int(cfg.eval.trajectory_plots), recipe=recipe, scorer_kind=kind,
                           scorer_seed=scorer_seed, scorer_temperature=float(temperature),
                           scorer_nearest_k=nearest_k, best_of=best_of_rule(cfg.eval),
-                          sampled_cv=sampled_cv_spreads(cfg.eval), modes=modes)
+                          sampled_cv=sampled_cv_spreads(cfg.eval), modes=modes, per_type=per_type_settings(cfg.eval))
+
+
+def per_type_settings(node: DictConfig) -> PerTypeSettings | None:
+    """``eval.per_type`` (and ``eval.categories``, ``eval.category_workers``, ``eval.category_cache_dir``),
+    checked; None when off (pipelines.evaluate reads it too)."""
+    on = node.get("per_type", False)
+    if not isinstance(on, bool):
+        raise ConfigError(f"eval.per_type must be true or false, got {on!r}")
+    if not on:
+        return None
+    rules = build(CategoryRules, dict(node.get("categories") or {}), "eval.categories")
+    workers = node.get("category_workers", 1)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError(f"eval.category_workers must be an integer >= 1, got {workers!r}")
+    return PerTypeSettings(rules, workers, node.get("category_cache_dir"))
 
 
 def best_of_rule(node: DictConfig) -> str:

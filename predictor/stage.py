@@ -22,6 +22,7 @@ from attention_rl.scorer import SHIPPED_SCORER, build_scorer, code_revision, lim
 from predictor.data.eth_ucy import ALL_SCENES, DataConfig, WindowSet, load_split
 from predictor.data.synthetic import make_synthetic_dataset
 from predictor.evaluation.baselines import fit_sampled_cv
+from predictor.evaluation.categories import PerTypeSettings
 from predictor.evaluation.record import BASELINES, SAMPLED_CV_SEED, evaluation_record, model_metrics
 from predictor.training.attention_cache import scorer_fingerprint
 from predictor.training.checkpoint import CheckpointError, load_checkpoint
@@ -32,7 +33,7 @@ from predictor.use.plotting import plot_curves, plot_trajectories
 
 log = logging.getLogger("stage2")
 
-HEAD_FIELDS = ("modes", "mode_steps", "mode_hidden")  # ModelConfig's multimodal head: fitted anew by modes.k
+HEAD_FIELDS = ("modes", "mode_steps", "mode_hidden", "mode_scale")  # ModelConfig's multimodal head: fitted anew by modes.k
 DEFAULT_SCORER = SHIPPED_SCORER  # what a run of fusion embed or weighted uses unless scorer.path says otherwise
 
 
@@ -60,6 +61,7 @@ class Stage2Settings:
     best_of: str = "pedestrian"  # best-of-K rule (predictor.evaluation.samples.BEST_OF)
     sampled_cv: tuple[float, float] | None = None  # sampled CV's spreads; None: chosen on the training windows
     modes: ModesConfig = dataclasses.field(default_factory=ModesConfig)  # the multimodal head (k=0: none)
+    per_type: PerTypeSettings | None = None  # TrajNet++ categories of the test pedestrians (None: no per_type)
 
     def build_scorer(self) -> Any:
         """The scorer of this run (None for fusion=none)."""
@@ -147,13 +149,15 @@ def with_fitted_modes(model: Any, ckpt: dict[str, Any], scorer: Any, sets: dict[
     """The model with its multimodal head fitted on the training split (best epoch on the validation split),
     written as the run's ``best.pt`` with the head's history (a resumed run fits it again)."""
     history = fit_modes(model, scorer, sets["train"], sets["val"], settings.modes)
-    best_val = min(h["val_min_ade"] for h in history)
+    chosen = min(history, key=lambda h: h["val_score"])
+    best_val = chosen["val_min_ade"]
     ckpt = ckpt | {"model_config": model.config.to_dict(), "model": model.state_dict(),
                    "modes_history": [h | {"best": best_val} for h in history]}
     best.parent.mkdir(parents=True, exist_ok=True)
     atomic_torch_save(ckpt, best)
-    log.info("multimodal head (k=%d, %s): best-of-%d ADE on the validation split %.3f m", settings.modes.k,
-             settings.modes.loss, settings.modes.k, best_val)
+    log.info("multimodal head (k=%d, %s, kde_weight %g): epoch %d, best-of-%d ADE on the validation split "
+             "%.3f m, KDE-NLL %.3f", settings.modes.k, settings.modes.loss, settings.modes.kde_weight,
+             chosen["epoch"], settings.modes.k, best_val, chosen["val_kde_nll"])
     return model, ckpt
 
 
@@ -176,9 +180,10 @@ def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], 
                               "test_split": "val" if settings.data.fold == ALL_SCENES else "test"}
     spreads = settings.sampled_cv or fit_sampled_cv(sets["train"].observed(), sets["train"].future(),
                                                      settings.n_samples, SAMPLED_CV_SEED)
+    categories = settings.per_type.categorise(test_set) if settings.per_type else None
     # constant velocity, linear, sampled CV and the truth's Col-I
     reference = evaluation_record(None, test_set, sampled_cv=spreads, n_samples=settings.n_samples,
-                                  best_of=settings.best_of)
+                                  best_of=settings.best_of, categories=categories)
     base = reference["baselines"]
     base["sampled_constant_velocity"]["spreads_from"] = "config" if settings.sampled_cv else "train split"
 
@@ -188,6 +193,10 @@ def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], 
                    "ade_alone": result["ade"], "fde_alone": result["fde"], "col_pred": result["col_pred"],
                    "n_windows": len(test_set), "n_trajectories": test_set.n_trajectories,
                    "per_file": result["per_file"]}
+        if categories is not None:  # alone = with neighbours, as above
+            record["per_type"] = {key: dict(row["baselines"][settings.predictor]) | {
+                "ade_alone": row["baselines"][settings.predictor]["ade"],
+                "fde_alone": row["baselines"][settings.predictor]["fde"]} for key, row in reference["per_type"].items()}
     else:
         if settings.train.num_threads:  # train() sets it too; a head fitted on a given checkpoint needs it here
             torch.set_num_threads(int(settings.train.num_threads))
@@ -208,7 +217,8 @@ def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], 
         record |= {"fusion": settings.model.fusion}
         record |= model_metrics(model, test_set, scorer, n_samples=settings.n_samples, seed=settings.seed,
                                 batch_windows=settings.train.eval_batch_windows,
-                                max_pairs=settings.train.eval_max_pairs, best_of=settings.best_of)
+                                max_pairs=settings.train.eval_max_pairs, best_of=settings.best_of,
+                                categories=categories)
         if settings.modes.k:
             record |= {"modes": settings.modes.to_dict(), "modes_val_min_ade": ckpt["modes_history"][-1]["best"]}
         record |= {"best_epoch": int(ckpt["epoch"]), "epochs": len(history),
@@ -217,6 +227,9 @@ def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], 
         if settings.plots:
             plot_curves(history, run_dir / "training_curves.png")
             plot_trajectories(model, test_set, scorer, settings.trajectory_plots, run_dir / "trajectories")
+    if categories is not None:  # each category's baselines beside the model's figures
+        record["per_type"] = {key: record["per_type"][key] | {"baselines": row["baselines"]}
+                              for key, row in reference["per_type"].items()}
     record |= {"baselines": base, "col_gt": reference["col_gt"], "wall_seconds": time.perf_counter() - started,
                "device": _device_name(settings), "torch_threads": _torch_threads(), "code_revision": code_revision(),
                "config": config}

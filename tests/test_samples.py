@@ -17,7 +17,7 @@ from predictor.model.improved import local_rollout
 from predictor.model.modes import Encoding, hypotheses, mode_loss
 from predictor.model.network import ModelConfig, SocialLSTM
 from predictor.model.rollout import predict
-from predictor.training.modes import ModesConfig, best_of_k_ade, encode_windows, fit_modes
+from predictor.training.modes import ModesConfig, encode_windows, fit_modes, validation_figures
 
 IMPROVED = dict(frame="local", cv_residual=True, reflect_average=True, still_speed=0.05, sampling="trajectory")
 
@@ -197,7 +197,7 @@ def test_fitting_the_head_beats_its_own_start_and_keeps_the_mean_prediction() ->
     cfg = ModesConfig(k=6, epochs=10, batch=32, lr=0.01)
     torch.manual_seed(cfg.seed)
     model.attach_modes(cfg.k, 12, cfg.hidden)
-    start = best_of_k_ade(model, encode_windows(model, val_set, None), torch.as_tensor(val_set.future()))
+    start = validation_figures(model, encode_windows(model, val_set, None), torch.as_tensor(val_set.future()))[0]
     history = fit_modes(model, None, train_set, val_set, cfg)
     assert model.config.modes == 6 and len(history) == 10
     best = min(h["val_min_ade"] for h in history)

@@ -6,7 +6,7 @@ defaults:
 
 name: files
 dir: null              # the folder of your files (required by pipelines.evaluate)
-patterns: ["*.txt", "*.csv"]
+patterns: ["*.txt", "*.csv", "*.ndjson"]   # *.ndjson: TrajNet++ scenes files (their track rows)
 obs_len: 8
 pred_len: 12
 dt: 0.4                # seconds between the kept frames; the models are trained at 0.4

@@ -13,6 +13,8 @@ predictor:
 modes:
   k: 20                     # a 20-hypothesis head fitted on the trained encoder (predictor/model/modes.py, issue 23):
   loss: wta                 # the 20 samples of best-of-20 and predict's n_samples; the mean rollout is unchanged
+  scale: true               # residuals scaled per walker from its observed speed: a standing walker's 20 collapse
+  kde_weight: 1.0           # + the KDE-NLL of the truth under the 20 (clipped as the metric): samples, not a cover
 scorer:
   nearest_k: 5              # attend to each target's 5 nearest neighbours (stage 1 trains the scorer on crowds of
   #                           five): as accurate as every neighbour in the attention study (-0.5 % ADE [-1.0, +0.0]

@@ -131,16 +131,24 @@ def window_pairs(window_start: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def collisions(paths: Any, window_start: Any, radius: float = COLLISION_RADIUS,
-               inter_parts: int = COLLISION_INTER_PARTS) -> np.ndarray:
-    """(N,) bool: trajectory n comes within ``2 * radius`` of another trajectory of its window."""
+               inter_parts: int = COLLISION_INTER_PARTS, others: Any = None) -> np.ndarray:
+    """(N,) bool: trajectory n comes within ``2 * radius`` of another trajectory of its window (Col-I); with
+    ``others`` (N, T, 2), of another's path in ``others`` instead (Col-II: a prediction against the neighbours'
+    real futures)."""
     dense = dense_path(paths, inter_parts)
+    dense_other = dense if others is None else dense_path(others, inter_parts)
+    if dense_other.shape != dense.shape:
+        raise ValueError(f"others {dense_other.shape} must match paths {dense.shape}")
     hit = np.zeros(dense.shape[0], dtype=bool)
     i, j = window_pairs(window_start)
     for a in range(0, i.size, _PAIR_CHUNK):
         ci, cj = i[a:a + _PAIR_CHUNK], j[a:a + _PAIR_CHUNK]
-        close = (np.linalg.norm(dense[ci] - dense[cj], axis=-1).min(axis=1) <= 2 * radius)
+        close = (np.linalg.norm(dense[ci] - dense_other[cj], axis=-1).min(axis=1) <= 2 * radius)
         hit[ci[close]] = True
-        hit[cj[close]] = True
+        if others is None:
+            hit[cj[close]] = True
+        else:
+            hit[cj[np.linalg.norm(dense[cj] - dense_other[ci], axis=-1).min(axis=1) <= 2 * radius]] = True
     return hit
 
 

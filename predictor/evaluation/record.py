@@ -15,6 +15,12 @@ And what the K samples are worth (:mod:`predictor.evaluation.samples`): best-of-
 the default, or ``scene``; the record names the rule), ``kde_nll``, and the mean error over the samples, for the
 model and for sampled constant velocity (``baselines.sampled_constant_velocity``, its spreads chosen on training
 windows: :func:`predictor.evaluation.baselines.fit_sampled_cv`).
+
+And, given the trajectories' TrajNet++ categories (:mod:`predictor.evaluation.categories`), ``per_type``: for
+each category and interacting sub-type, ``n``, ``ade``, ``fde``, ``ade_alone``, ``fde_alone``, ``col_pred``
+(Col-I: the pedestrian's prediction against its neighbours' predictions by the same model) and ``col_gt``
+(Col-II: against the neighbours' real futures), and ``baselines`` with the same figures for constant velocity
+and the linear fit. A pedestrian counts in its category's figures; its neighbours are everyone of its window.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ import numpy as np
 
 from predictor.data.eth_ucy import WindowSet
 from predictor.evaluation import baselines, metrics, samples
+from predictor.evaluation.categories import Categories
 from predictor.model.rollout import predict
 
 BASELINES: dict[str, Callable[[np.ndarray, int], np.ndarray]] = {
@@ -44,6 +51,22 @@ SampledCV = tuple[float, float]  # (heading_std_deg, speed_log_std)
 SAMPLED_CV_SEED = 0  # sampled constant velocity's draws (and the choice of its spreads) never vary with a run
 
 
+def type_figures(pred: np.ndarray, truth: np.ndarray, window_start: np.ndarray, categories: Categories
+                 ) -> dict[str, dict[str, Any]]:
+    """{category key: {n, ade, fde, col_pred, col_gt}} of predictions (N, T, 2); None where a category is empty."""
+    errors = metrics.displacement_errors(pred, truth)
+    col_i = metrics.collisions(pred, window_start)
+    col_ii = metrics.collisions(pred, window_start, others=truth)
+    out = {}
+    for key, mask in categories.masks().items():
+        n = int(mask.sum())
+        figures = (errors[mask].mean(), errors[mask, -1].mean(), col_i[mask].mean(), col_ii[mask].mean()) if n \
+            else (None,) * 4
+        out[key] = {"n": n} | {k: None if v is None else float(v)
+                               for k, v in zip(("ade", "fde", "col_pred", "col_gt"), figures)}
+    return out
+
+
 def sample_metrics(draws: np.ndarray, test_set: WindowSet, best_of: str
                    ) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
     """Best-of-K (by ``best_of``), KDE-NLL and the mean over samples of K draws (K, N, T, 2), and the
@@ -59,7 +82,7 @@ def sample_metrics(draws: np.ndarray, test_set: WindowSet, best_of: str
 
 
 def baseline_metrics(test_set: WindowSet, sampled_cv: SampledCV | None = None, n_samples: int = 20,
-                     best_of: str = "pedestrian") -> dict[str, dict[str, Any]]:
+                     best_of: str = "pedestrian", categories: Categories | None = None) -> dict[str, dict[str, Any]]:
     """Constant velocity and linear fits on exactly the windows the model is scored on, with Col-I; with
     ``sampled_cv`` spreads, also sampled constant velocity's K-sample figures (drawn with the fixed
     :data:`SAMPLED_CV_SEED`: like the other baselines, the same for every run of a fold)."""
@@ -69,6 +92,8 @@ def baseline_metrics(test_set: WindowSet, sampled_cv: SampledCV | None = None, n
         pred = fn(test_set.observed(), test_set.pred_len)
         out[name] = metrics.summary(pred, truth, test_set.traj_file_stem)
         out[name]["col_pred"] = metrics.collision_rate(pred, test_set.window_start)
+        if categories is not None:
+            out[name]["per_type"] = type_figures(pred, truth, test_set.window_start, categories)
     if sampled_cv is not None and n_samples:
         heading, speed = sampled_cv
         draws = baselines.sampled_constant_velocity(test_set.observed(), test_set.pred_len, n_samples, heading,
@@ -85,9 +110,9 @@ def ground_truth_collisions(test_set: WindowSet) -> float:
 
 def model_metrics(model: Any, test_set: WindowSet, scorer: Any = None, n_samples: int = 20, seed: int = 0,
                   batch_windows: int = 256, max_pairs: int = 400_000, device: str = "cpu",
-                  best_of: str = "pedestrian") -> dict[str, Any]:
+                  best_of: str = "pedestrian", categories: Categories | None = None) -> dict[str, Any]:
     """The model's figures on ``test_set``: ADE/FDE, best-of-N and the other sample figures, per file, alone,
-    Col-I, counts."""
+    Col-I, counts, and with ``categories`` per category."""
     if best_of not in samples.BEST_OF:
         raise ValueError(f"eval.best_of must be one of {list(samples.BEST_OF)}, got {best_of!r}")
     truth = np.asarray(test_set.future(), dtype=np.float64)
@@ -111,6 +136,11 @@ def model_metrics(model: Any, test_set: WindowSet, scorer: Any = None, n_samples
     for stem, row in per_file.items():
         row["ade_alone"], row["fde_alone"] = alone_per_file[stem]["ade"], alone_per_file[stem]["fde"]
     out["per_file"] = per_file
+    if categories is not None:
+        with_neighbours = type_figures(det, truth, test_set.window_start, categories)
+        by_alone = type_figures(solo, truth, test_set.window_start, categories)
+        out["per_type"] = {key: row | {"ade_alone": by_alone[key]["ade"], "fde_alone": by_alone[key]["fde"]}
+                           for key, row in with_neighbours.items()}
     out["ade_best_of_20"] = out.get("ade_best_of_20") if n_samples == 20 else None
     out["fde_best_of_20"] = out.get("fde_best_of_20") if n_samples == 20 else None
     return out
@@ -119,8 +149,14 @@ def model_metrics(model: Any, test_set: WindowSet, scorer: Any = None, n_samples
 def evaluation_record(model: Any, test_set: WindowSet, scorer: Any = None, sampled_cv: SampledCV | None = None,
                       **kwargs: Any) -> dict[str, Any]:
     """Everything metrics.json says about a model on a test set (``model=None``: baselines only)."""
+    categories = kwargs.get("categories")
     record: dict[str, Any] = model_metrics(model, test_set, scorer, **kwargs) if model is not None else {}
     record["baselines"] = baseline_metrics(test_set, sampled_cv, kwargs.get("n_samples", 20),
-                                           kwargs.get("best_of", "pedestrian"))
+                                           kwargs.get("best_of", "pedestrian"), categories)
+    if categories is not None:  # each category's baselines beside the model's figures
+        per_baseline = {name: figures.pop("per_type") for name, figures in record["baselines"].items()
+                        if "per_type" in figures}
+        record["per_type"] = {key: record.get("per_type", {}).get(key, {}) | {
+            "baselines": {name: rows[key] for name, rows in per_baseline.items()}} for key in categories.masks()}
     record["col_gt"] = ground_truth_collisions(test_set)
     return record

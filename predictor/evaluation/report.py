@@ -222,6 +222,60 @@ def neighbour_markdown(table: pd.DataFrame) -> str:
                           "trajectories)", order, cell)
 
 
+PER_TYPE_KEYS = ("n", "ade", "fde", "ade_alone", "fde_alone", "col_pred", "col_gt")
+
+
+def collect_per_type(sweep_dir: Path) -> pd.DataFrame:
+    """One row per (run, TrajNet++ category) of every metrics.json with ``per_type``; each category's baselines
+    once per fold (deterministic: the same in every run of a fold)."""
+    rows: list[dict[str, Any]] = []
+    seen: set[tuple[str, str, str]] = set()
+    for path, record in read_records(sweep_dir):
+        label = model_label(record["model"], record.get("fusion"), record.get("recipe"), scorer_label(record),
+                            record.get("modes"))
+        for category, entry in (record.get("per_type") or {}).items():
+            base = {"fold": record["fold"], "category": category, "source": str(path)}
+            rows.append(base | {"model": label, "seed": record["seed"]} | {k: entry.get(k) for k in PER_TYPE_KEYS})
+            for name, figures in (entry.get("baselines") or {}).items():
+                if (record["fold"], name, category) in seen:
+                    continue
+                seen.add((record["fold"], name, category))
+                rows.append(base | {"model": model_label(name, None), "seed": 0}
+                            | {k: figures.get(k) for k in PER_TYPE_KEYS}
+                            | {"ade_alone": figures.get("ade"), "fde_alone": figures.get("fde")})
+    return pd.DataFrame(rows)
+
+
+def per_type_table(per_type: pd.DataFrame) -> pd.DataFrame:
+    """Per category, fold and model the mean over seeds of :data:`PER_TYPE_KEYS`, with five-fold averages."""
+    parts = []
+    for category in dict.fromkeys(per_type["category"]):
+        table = fold_means(per_type[per_type["category"] == category], PER_TYPE_KEYS)
+        parts.append(table.assign(category=category))
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
+
+
+def per_type_markdown(table: pd.DataFrame) -> str:
+    """The five-fold averages, a row per category: 'ADE / ADE alone / Col-I % / Col-II %' per model."""
+    avg = table[table["scene"] == "AVG"]
+    if avg.empty:
+        return ""
+    models = [m for m in MODEL_ORDER if m in set(avg["model"])] + sorted(set(avg["model"]) - set(MODEL_ORDER))
+    lines = ["### TrajNet++ categories, five-fold means: ADE / ADE alone (m) / Col-I / Col-II (% of pedestrians)",
+             "", "| category | n (fold mean) | " + " | ".join(models) + " |", "|---" * (len(models) + 2) + "|"]
+    for category, part in avg.groupby("category", sort=False):
+        cells = []
+        for model in models:
+            r = part[part["model"] == model]
+            if r.empty or r["ade"].isna().all():
+                cells.append("-")
+                continue
+            r = r.iloc[0]
+            cells.append(f"{r['ade']:.3f} / {r['ade_alone']:.3f} / {100 * r['col_pred']:.1f} / {100 * r['col_gt']:.1f}")
+        lines.append(f"| {category} | {part['n'].max():.0f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _mean_std(values: pd.Series) -> tuple[float, float, int]:
     clean = values.dropna().astype(float)
     if clean.empty:
@@ -345,6 +399,12 @@ def stage2_sections(sweep_dir: Path, out_dir: Path, written: dict[str, Path]) ->
         neighbours.to_csv(out_dir / "results_neighbours.csv", index=False)
         written["neighbours"] = out_dir / "results_neighbours.csv"
         sections.append(neighbour_markdown(neighbours))
+    per_type = collect_per_type(sweep_dir)
+    if not per_type.empty:
+        table = per_type_table(per_type)
+        table.to_csv(out_dir / "results_per_type.csv", index=False)
+        written["per_type"] = out_dir / "results_per_type.csv"
+        sections.append(per_type_markdown(table))
     rules = sorted(set(runs["best_of"].dropna())) if "best_of" in runs else []
     rule = {"pedestrian": "per pedestrian: each trajectory its best of the 20 samples",
             "scene": "per scene: one of the 20 samples for a whole window, the best summed over its pedestrians"}

@@ -19,9 +19,11 @@ Conventions, each labelled wherever it appears (which one a paper used is the qu
 """
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
+import torch
 
 from predictor.evaluation.metrics import _as_numpy, best_of_k, displacement_errors
 
@@ -57,31 +59,41 @@ def best_of(samples: Any, truth: Any, window_start: np.ndarray, rule: str = "ped
     raise ValueError(f"eval.best_of must be one of {list(BEST_OF)}, got {rule!r}")
 
 
+def kde_log_density(samples: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
+    """(N, T) log-density of the truth (N, T, 2) under the KDE of the samples (K, N, T, 2) at each step:
+    ``scipy.stats.gaussian_kde``'s estimate (Scott's factor K^(-1/6) in 2-D on the samples' unbiased
+    covariance) plus :data:`KDE_MIN_VARIANCE`. Differentiable in the samples (the multimodal head's ``kde``
+    term trains on it), evaluated for all cells at once (scipy fits one KDE per call, 2.5 ms a cell, about
+    12 minutes for the UNIV test set). The one definition behind :func:`kde_nll`."""
+    K = samples.shape[0]
+    centred = samples - samples.mean(dim=0)
+    cov = torch.einsum("knti,kntj->ntij", centred, centred) / (K - 1) * K ** (-2.0 / 6.0)  # (N, T, 2, 2)
+    a = cov[..., 0, 0] + KDE_MIN_VARIANCE
+    d = cov[..., 1, 1] + KDE_MIN_VARIANCE
+    b = cov[..., 0, 1]
+    det = a * d - b * b
+    diff = truth[None] - samples  # (K, N, T, 2)
+    dx, dy = diff[..., 0], diff[..., 1]
+    q = (d * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / det  # the Mahalanobis form, the inverse written out
+    log_kernel = -0.5 * q - math.log(2.0 * math.pi) - 0.5 * torch.log(det)
+    return torch.logsumexp(log_kernel, dim=0) - math.log(K)
+
+
 def kde_nll(samples: Any, truth: Any) -> tuple[float, int]:
     """(mean KDE negative log-likelihood in nats, number of (pedestrian, step) cells whose samples span less than
-    a plane, scored with the variance floor alone).
-
-    ``scipy.stats.gaussian_kde``'s estimate (Scott's factor K^(-1/6) in 2-D on the samples' unbiased
-    covariance) plus :data:`KDE_MIN_VARIANCE`, evaluated for all cells at once: scipy fits one KDE per call,
-    2.5 ms a cell, about 12 minutes for the UNIV test set. ``tests/test_samples.py`` checks it against scipy."""
+    a plane, scored with the variance floor alone): :func:`kde_log_density` in float64, clipped below at
+    :data:`KDE_LOG_PDF_FLOOR`. ``tests/test_samples.py`` checks it against scipy."""
     samples, truth = _as_numpy(samples), _as_numpy(truth)
     if samples.ndim != 4 or samples.shape[1:] != truth.shape or samples.shape[0] < 3:
         raise ValueError(f"samples must be (K >= 3, N, T, 2) matching truth (N, T, 2), got {samples.shape} "
                          f"and {truth.shape}")
     K = samples.shape[0]
     centred = samples - samples.mean(axis=0)
-    cov = np.einsum("knti,kntj->ntij", centred, centred) / (K - 1) * K ** (-2.0 / 6.0)  # (N, T, 2, 2)
+    cov = np.einsum("knti,kntj->ntij", centred, centred) / (K - 1) * K ** (-2.0 / 6.0)
     spread_det = cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] ** 2
     floored = int((spread_det <= 1e-12 * (cov[..., 0, 0] + cov[..., 1, 1]) ** 2).sum())
-    cov = cov + KDE_MIN_VARIANCE * np.eye(2)
-    det = cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] ** 2
-    inv = np.stack((np.stack((cov[..., 1, 1], -cov[..., 0, 1]), -1),
-                    np.stack((-cov[..., 0, 1], cov[..., 0, 0]), -1)), -2) / det[..., None, None]
-    diff = truth[None] - samples  # (K, N, T, 2)
-    q = np.einsum("knti,ntij,kntj->knt", diff, inv, diff)
-    log_kernel = -0.5 * q - np.log(2.0 * np.pi) - 0.5 * np.log(det)[None]
-    peak = log_kernel.max(axis=0)
-    log_pdf = peak + np.log(np.exp(log_kernel - peak[None]).sum(axis=0)) - np.log(K)
+    with torch.no_grad():
+        log_pdf = kde_log_density(torch.from_numpy(samples), torch.from_numpy(truth)).numpy()
     return float(-np.maximum(log_pdf, KDE_LOG_PDF_FLOOR).mean()), floored
 
 

@@ -272,7 +272,9 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
                            att_steps[t] if use_att else None)
     assert out is not None
     encoding = Encoding(hidden=state[0][:N], to_world=(Q @ frames_obs[-1])[:N], last=x_w[:N, -1],
-                        step=torch.where(still[:N, None], torch.zeros_like(x_w[:N, -1]), x_w[:N, -1] - x_w[:N, -2]))
+                        step=torch.where(still[:N, None], torch.zeros_like(x_w[:N, -1]), x_w[:N, -1] - x_w[:N, -2]),
+                        speeds=torch.stack((torch.linalg.vector_norm(disp[:N, -1], dim=-1),
+                                            torch.linalg.vector_norm(disp[:N, 1:], dim=-1).mean(dim=1)), -1) / dt)
 
     cur_frames, cur_heading, last = frames_obs[-1], heading[-1], x[:, -1]
     cur_d_w, last_w = x_w[:, -1] - x_w[:, -2], x_w[:, -1]  # world: CV is exact there

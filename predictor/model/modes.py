@@ -20,6 +20,7 @@ Nothing here sees a future frame: the head reads the encoding of the observed fr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -30,6 +31,9 @@ from predictor.model.network import SocialLSTM
 
 MODE_LOSSES = ("wta", "mixture")
 LOG_SIGMA_RANGE = (-4.0, 2.0)  # metres: per-step spread of a mixture component, clamped to [1.8 cm, 7.4 m]
+LOG_SCALE_RANGE = (-8.0, 3.0)  # ``mode_scale``: the residuals' factor, clamped to [3e-4, 20]
+SPEED_LOG_OFFSET = 1e-3  # m/s: ``mode_scale`` reads log(last and mean observed speed + this): a standing walker's
+#                          drift follows its observed jitter (millimetres a frame), finite at 0
 
 
 @dataclass
@@ -40,13 +44,14 @@ class Encoding:
     to_world: Tensor  # (N, 2, 2) each target's own frame at its last observed frame -> world (columns x, y)
     last: Tensor  # (N, 2) last observed position, world
     step: Tensor  # (N, 2) last observed displacement, world; 0 for a standing pedestrian (as the mean rollout)
+    speeds: Tensor  # (N, 2) last and mean observed speed, m/s (their true values, standing or not)
 
     def rows(self, index: Tensor) -> "Encoding":
-        return Encoding(*(t.index_select(0, index) for t in (self.hidden, self.to_world, self.last, self.step)))
+        return Encoding(*(getattr(self, f.name).index_select(0, index) for f in dataclasses.fields(self)))
 
     @staticmethod
     def cat(parts: list["Encoding"]) -> "Encoding":
-        return Encoding(*(torch.cat(ts) for ts in zip(*((p.hidden, p.to_world, p.last, p.step) for p in parts))))
+        return Encoding(*(torch.cat([getattr(p, f.name) for p in parts]) for f in dataclasses.fields(Encoding)))
 
 
 @dataclass
@@ -85,10 +90,13 @@ def hypotheses(model: SocialLSTM, enc: Encoding, pred_len: int) -> Hypotheses:
         raise ValueError(f"the multimodal head predicts {head.pred_len} steps, asked for {pred_len}")
     K, N = head.k, enc.hidden.shape[0]
     step = local_step(enc)
-    raw = head(torch.cat((enc.hidden, step), dim=-1))  # (N, K * (3 * pred_len + 1)): the state and the last step
+    inputs = (enc.hidden, step, torch.log(enc.speeds + SPEED_LOG_OFFSET)) if head.scale else (enc.hidden, step)
+    raw = head(torch.cat(inputs, dim=-1))  # (N, K * (3 * pred_len + 1) [+ 1]): the state, the last step [, speed]
     residual = raw[:, :K * pred_len * 2].view(N, K, pred_len, 2)
+    if head.scale:  # one factor per trajectory: a standing walker's K futures can shrink together to millimetres
+        residual = residual * torch.exp(raw[:, -1:].clamp(*LOG_SCALE_RANGE))[:, :, None, None]
     log_sigma = raw[:, K * pred_len * 2:K * pred_len * 3].view(N, K, pred_len).clamp(*LOG_SIGMA_RANGE)
-    logits = raw[:, K * pred_len * 3:]
+    logits = raw[:, K * pred_len * 3:K * (3 * pred_len + 1)]
     local = torch.cumsum(step[:, None, None, :] + residual, dim=2)
     world = enc.last[:, None, None, :] + torch.einsum("nktj,nij->nkti", local, enc.to_world)
     return Hypotheses(world, logits, log_sigma)

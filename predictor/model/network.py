@@ -85,13 +85,15 @@ class ModelConfig(PlainDict):
     modes: int = 0  # hypotheses of the multimodal head (predictor.model.modes; 0 = none, the samples are Gaussian)
     mode_steps: int = 12  # steps the head predicts (the windows' pred_len)
     mode_hidden: int = 128  # the head's hidden layer
+    mode_scale: bool = False  # the head also reads the log observed speed and scales its residuals by a learned
+    #                           factor per trajectory (predictor.model.modes: how a standing walker's collapse)
 
     def __post_init__(self) -> None:
         if self.fusion not in FUSIONS:
             raise ValueError(f"predictor.fusion must be one of {FUSIONS}, got {self.fusion!r}")
         if self.frame not in FRAMES:
             raise ValueError(f"predictor.frame must be one of {FRAMES}, got {self.frame!r}")
-        for name in ("cv_residual", "reflect_average"):
+        for name in ("cv_residual", "reflect_average", "mode_scale"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"predictor.{name} must be true or false, got {getattr(self, name)!r}")
         if isinstance(self.still_speed, bool) or not isinstance(self.still_speed, (int, float)) \
@@ -295,14 +297,15 @@ def gaussian_from_raw(raw: Tensor, config: ModelConfig) -> Gaussian2D:
 
 
 class ModeHead(nn.Module):
-    """The multimodal head (:mod:`predictor.model.modes`): encoding (N, H + 2) -> per hypothesis a residual
-    displacement and a spread per step, and a logit: (N, k * (3 * pred_len + 1))."""
+    """The multimodal head (:mod:`predictor.model.modes`): encoding (N, H + 2, + 2 with ``scale``) -> per
+    hypothesis a residual displacement and a spread per step, and a logit: (N, k * (3 * pred_len + 1)), and
+    with ``scale`` one log-factor on the residuals (N, 1) more."""
 
-    def __init__(self, hidden_dim: int, k: int, pred_len: int, width: int) -> None:
+    def __init__(self, hidden_dim: int, k: int, pred_len: int, width: int, scale: bool = False) -> None:
         super().__init__()
-        self.k, self.pred_len = k, pred_len
-        self.layers = nn.Sequential(nn.Linear(hidden_dim + 2, width), nn.ReLU(), nn.Linear(width, width), nn.ReLU(),
-                                    nn.Linear(width, k * (3 * pred_len + 1)))
+        self.k, self.pred_len, self.scale = k, pred_len, scale
+        self.layers = nn.Sequential(nn.Linear(hidden_dim + 2 + 2 * scale, width), nn.ReLU(), nn.Linear(width, width),
+                                    nn.ReLU(), nn.Linear(width, k * (3 * pred_len + 1) + scale))
 
     def forward(self, x: Tensor) -> Tensor:
         return self.layers(x)
@@ -331,14 +334,16 @@ class SocialLSTM(nn.Module):
             with torch.no_grad():
                 self.output.weight[0:2].zero_()
                 self.output.bias[0:2].zero_()
-        self.modes = ModeHead(H, config.modes, config.mode_steps, config.mode_hidden) if config.modes else None
+        self.modes = (ModeHead(H, config.modes, config.mode_steps, config.mode_hidden, config.mode_scale)
+                      if config.modes else None)
 
-    def attach_modes(self, k: int, pred_len: int, width: int) -> None:
+    def attach_modes(self, k: int, pred_len: int, width: int, scale: bool = False) -> None:
         """Give this model a fresh K-hypothesis head (``predictor.training.modes`` fits it on the frozen
         encoder); its config records it, so a checkpoint of it rebuilds the head."""
-        self.config = dataclasses.replace(self.config, modes=k, mode_steps=pred_len, mode_hidden=width)
+        self.config = dataclasses.replace(self.config, modes=k, mode_steps=pred_len, mode_hidden=width,
+                                          mode_scale=scale)
         device = self.output.weight.device
-        self.modes = ModeHead(self.config.hidden_dim, k, pred_len, width).to(device)
+        self.modes = ModeHead(self.config.hidden_dim, k, pred_len, width, scale).to(device)
 
     @property
     def input_dim(self) -> int:

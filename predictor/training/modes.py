@@ -20,7 +20,8 @@ from torch import Tensor
 from predictor.data.eth_ucy import WindowSet
 from predictor.model.batching import make_batch, size_sorted_batches
 from predictor.model.improved import local_rollout
-from predictor.model.modes import MODE_LOSSES, Encoding, hypotheses, mode_loss
+from predictor.evaluation.samples import KDE_LOG_PDF_FLOOR, kde_log_density, kde_nll
+from predictor.model.modes import MODE_LOSSES, Encoding, Hypotheses, hypotheses, mode_loss
 from predictor.model.network import PlainDict, SocialLSTM
 
 log = logging.getLogger(__name__)
@@ -39,6 +40,8 @@ class ModesConfig(PlainDict):
     weight_decay: float = 0.0
     eps: float = 0.05  # relaxed winner-takes-all: the weight the K - 1 others share
     ce_weight: float = 0.1  # wta: weight of the logits' cross-entropy on the winner
+    scale: bool = False  # the head's residuals scaled per trajectory by a learned factor (ModelConfig.mode_scale)
+    kde_weight: float = 0.0  # weight of the KDE-NLL of the truth under the K hypotheses (module docstring)
     seed: int = 0
     from_checkpoint: str | None = None  # a trained `improved` checkpoint: fit its head instead of training a model
 
@@ -51,9 +54,11 @@ class ModesConfig(PlainDict):
                                  f"got {value!r}")
         if self.k == 1:
             raise ValueError("modes.k must be 0 (no head) or >= 2")
+        if not isinstance(self.scale, bool):
+            raise ValueError(f"modes.scale must be true or false, got {self.scale!r}")
         if self.loss not in MODE_LOSSES:
             raise ValueError(f"modes.loss must be one of {MODE_LOSSES}, got {self.loss!r}")
-        for name in ("lr", "weight_decay", "eps", "ce_weight"):
+        for name in ("lr", "weight_decay", "eps", "ce_weight", "kde_weight"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
                 raise ValueError(f"modes.{name} must be a number >= 0, got {value!r}")
@@ -83,27 +88,43 @@ def encode_windows(model: SocialLSTM, windows: WindowSet, scorer: Any, batch_win
     return Encoding.cat(parts).rows(order)
 
 
-def best_of_k_ade(model: SocialLSTM, enc: Encoding, truth: Tensor, chunk: int = 4096) -> float:
-    """Best-of-K ADE (per pedestrian) of the head's hypotheses."""
-    total = 0.0
+def head_loss(hyp: Hypotheses, truth: Tensor, cfg: ModesConfig) -> tuple[Tensor, dict[str, float]]:
+    """The head's training loss: ``cfg.loss`` (:func:`predictor.model.modes.mode_loss`) plus ``cfg.kde_weight``
+    times the KDE-NLL of the truth under the K hypotheses themselves (the module docstring says why)."""
+    loss, parts = mode_loss(hyp, truth, cfg.loss, cfg.eps, cfg.ce_weight)
+    if cfg.kde_weight > 0:
+        # clipped as the metric is: a future no hypothesis comes near costs at most KDE_LOG_PDF_FLOOR
+        nll = -kde_log_density(hyp.trajectories.transpose(0, 1), truth).clamp(min=KDE_LOG_PDF_FLOOR).mean()
+        loss = loss + cfg.kde_weight * nll
+        parts["kde_nll"] = float(nll.detach())
+    return loss, parts
+
+
+def validation_figures(model: SocialLSTM, enc: Encoding, truth: Tensor, chunk: int = 4096) -> tuple[float, float]:
+    """(best-of-K ADE per pedestrian, KDE-NLL as the evaluation computes it) of the head's hypotheses."""
+    total, nll = 0.0, 0.0
     with torch.no_grad():
         for s in range(0, truth.shape[0], chunk):
             idx = torch.arange(s, min(s + chunk, truth.shape[0]))
-            hyp = hypotheses(model, enc.rows(idx), truth.shape[1])
-            err = torch.linalg.vector_norm(hyp.trajectories - truth[idx, None], dim=-1).mean(-1)
+            traj = hypotheses(model, enc.rows(idx), truth.shape[1]).trajectories
+            err = torch.linalg.vector_norm(traj - truth[idx, None], dim=-1).mean(-1)
             total += float(err.min(dim=1).values.sum())
-    return total / max(truth.shape[0], 1)
+            nll += kde_nll(traj.transpose(0, 1), truth[idx])[0] * len(idx)
+    n = max(truth.shape[0], 1)
+    return total / n, nll / n
 
 
 def fit_modes(model: SocialLSTM, scorer: Any, train_set: WindowSet, val_set: WindowSet, cfg: ModesConfig,
               logger: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
     """Attach a fresh K-hypothesis head to ``model`` and fit it with the encoder frozen; the head ends at its
-    best validation epoch. Returns one record per epoch (``min_ade`` on train, ``val_min_ade``)."""
+    best validation epoch: the smallest ``val_score``, best-of-K ADE (m) + ``kde_weight`` x KDE-NLL (nats) on the
+    validation split. Returns one record per epoch (``min_ade`` on train, ``val_min_ade``, ``val_kde_nll``,
+    ``val_score``)."""
     if cfg.k < 2:
         raise ValueError("modes.k must be >= 2 to fit a multimodal head")
     pred_len = int(train_set.pred_len)
     torch.manual_seed(cfg.seed)
-    model.attach_modes(cfg.k, pred_len, cfg.hidden)
+    model.attach_modes(cfg.k, pred_len, cfg.hidden, cfg.scale)
     enc_train = encode_windows(model, train_set, scorer)
     enc_val = encode_windows(model, val_set, scorer)
     truth_train = torch.as_tensor(train_set.future(), dtype=torch.float32)
@@ -120,8 +141,7 @@ def fit_modes(model: SocialLSTM, scorer: Any, train_set: WindowSet, val_set: Win
         total, count = 0.0, 0
         for s in range(0, len(order), cfg.batch):
             idx = torch.from_numpy(order[s:s + cfg.batch])
-            loss, parts = mode_loss(hypotheses(model, enc_train.rows(idx), pred_len), truth_train[idx], cfg.loss,
-                                    cfg.eps, cfg.ce_weight)
+            loss, parts = head_loss(hypotheses(model, enc_train.rows(idx), pred_len), truth_train[idx], cfg)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -129,13 +149,16 @@ def fit_modes(model: SocialLSTM, scorer: Any, train_set: WindowSet, val_set: Win
             total += parts["min_ade"] * len(idx)
             count += len(idx)
         head.eval()
-        val = best_of_k_ade(model, enc_val, truth_val)
-        record = {"epoch": epoch + 1, "min_ade": total / max(count, 1), "val_min_ade": val}
+        val_ade, val_nll = validation_figures(model, enc_val, truth_val)
+        val = val_ade + cfg.kde_weight * val_nll
+        record = {"epoch": epoch + 1, "min_ade": total / max(count, 1), "val_min_ade": val_ade,
+                  "val_kde_nll": val_nll, "val_score": val}
         history.append(record)
         if logger is not None:
             logger(record)
         else:
-            log.info("modes epoch %d: train best-of-%d ADE %.3f, val %.3f", epoch + 1, cfg.k, record["min_ade"], val)
+            log.info("modes epoch %d: train best-of-%d ADE %.3f, val %.3f, val KDE-NLL %.3f", epoch + 1, cfg.k,
+                     record["min_ade"], val_ade, val_nll)
         if val < best:
             best, best_state = val, {k: v.detach().clone() for k, v in head.state_dict().items()}
     assert best_state is not None

@@ -41,7 +41,11 @@ def json_ready(value: Any) -> Any:
 # checkout path, thread count or device) still recognises its finished runs. The caches (data.cache_dir,
 # train.attention_cache_dir) are keyed by their contents, so where they lie changes no result.
 MACHINE_KEYS = ("resume", "train.progress_bar", "train.attention_cache_dir", "train.num_threads", "train.device",
-                "eval.plots", "eval.trajectory_plots", "data.root", "data.cache_dir")
+                "eval.plots", "eval.trajectory_plots", "data.root", "data.cache_dir", "eval.category_workers",
+                "eval.category_cache_dir")
+# Keys that only add figures to metrics.json and change none of the others: a run recorded without them (or
+# with other values) is still recognised as finished; its metrics.json simply lacks (or has other) per_type.
+FIGURE_KEYS = ("eval.per_type", "eval.categories")
 
 
 # Keys added to the job config after runs were recorded, with the value those runs had implicitly: at that
@@ -52,14 +56,17 @@ ADDED_KEYS = {"scorer.nearest_k": None, "eval.best_of": "pedestrian",
 
 
 def _result_config(config: dict[str, Any]) -> dict[str, Any]:
-    """``config`` without :data:`MACHINE_KEYS`, and without :data:`ADDED_KEYS` at their implicit value."""
+    """``config`` without :data:`MACHINE_KEYS` and :data:`FIGURE_KEYS`, without :data:`ADDED_KEYS` at their
+    implicit value, and without ``modes`` where ``modes.k`` is 0."""
     out = json.loads(json.dumps(config))
-    for key in (*MACHINE_KEYS, *ADDED_KEYS):
+    if isinstance(out.get("modes"), dict) and not out["modes"].get("k"):
+        out.pop("modes")  # no multimodal head: how one would be fitted changes nothing
+    for key in (*MACHINE_KEYS, *FIGURE_KEYS, *ADDED_KEYS):
         *parents, leaf = key.split(".")
         node = out
         for name in parents:
             node = node.get(name) if isinstance(node, dict) else None
-        if isinstance(node, dict) and (key in MACHINE_KEYS or node.get(leaf) == ADDED_KEYS[key]):
+        if isinstance(node, dict) and (key in MACHINE_KEYS or key in FIGURE_KEYS or node.get(leaf) == ADDED_KEYS[key]):
             node.pop(leaf, None)
     return out
 

@@ -34,7 +34,7 @@ import pandas as pd
 import torch
 
 from attention_rl.scorer import SHIPPED_SCORER, FrozenScorer, load_scorer
-from predictor.data.own_files import FilesConfig, Scenes, observed_scenes, prepare_table, read_file
+from predictor.data.own_files import NDJSON_SUFFIX, FilesConfig, Scenes, observed_scenes, prepare_table, read_file
 from predictor.model.modes import hypotheses
 from predictor.model.network import Gaussian2D, PairIndex, RolloutResult, SocialLSTM
 from predictor.model.rollout import rollout, sample_rollouts
@@ -169,21 +169,34 @@ class PredictionResult:
     samples: pd.DataFrame | None = None  # SAMPLE_COLUMNS: K futures per pedestrian (n_samples=K), else None
 
     def write(self, output: str | os.PathLike) -> tuple[Path, Path]:
-        """``output`` (CSV of predictions) and ``<output stem>_attention.csv`` beside it (and with samples,
-        ``<output stem>_samples.csv``)."""
+        """``output`` (the predictions: CSV, or TrajNet++ ndjson for ``*.ndjson``,
+        :func:`predictor.use.trajnet.write_ndjson`) and ``<output stem>_attention.csv`` beside it (and with
+        samples, ``<output stem>_samples.csv`` / ``.ndjson``)."""
+        from predictor.use.trajnet import write_ndjson
+
         output = Path(output)
         output.parent.mkdir(parents=True, exist_ok=True)
         attention_path = output.with_name(f"{output.stem}_attention.csv")
-        self.predictions.to_csv(output, index=False)
+        ndjson = output.suffix.lower() == NDJSON_SUFFIX
+        step, dt = self.table.attrs.get("frame_step") or 1, self.report["dt"]
+        obs_len = int(self.scenes.positions.shape[1])
+        if ndjson:
+            write_ndjson(self.predictions.assign(sample=0), output, int(step), float(dt), obs_len)
+        else:
+            self.predictions.to_csv(output, index=False)
         self.attention.to_csv(attention_path, index=False)
         if self.samples is not None:
-            self.samples.to_csv(self.samples_path(output), index=False)
+            if ndjson:
+                write_ndjson(self.samples, self.samples_path(output), int(step), float(dt), obs_len)
+            else:
+                self.samples.to_csv(self.samples_path(output), index=False)
         return output, attention_path
 
     @staticmethod
     def samples_path(output: str | os.PathLike) -> Path:
         output = Path(output)
-        return output.with_name(f"{output.stem}_samples.csv")
+        suffix = NDJSON_SUFFIX if output.suffix.lower() == NDJSON_SUFFIX else ".csv"
+        return output.with_name(f"{output.stem}_samples{suffix}")
 
     def plot(self, path: str | os.PathLike, frame: int | None = None) -> Path:
         """The scene ending at ``frame`` (default: the last one): observed tracks, predicted means with
