@@ -24,7 +24,8 @@ from omegaconf import DictConfig
 from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, set_threads
 from pipelines.schema import register
-from predictor.data.own_files import NDJSON_SUFFIX, FilesConfig
+from predictor.data.ndjson import NDJSON_SUFFIX
+from predictor.data.own_files import FilesConfig
 
 log = logging.getLogger("predict")
 

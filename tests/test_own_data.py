@@ -350,3 +350,55 @@ def test_shipped_models_stay_light():
     files = list((REPO / "predictor" / "assets").glob("*.pt"))
     assert all(p.stat().st_size < 2.0e6 for p in files)
     assert sum(p.stat().st_size for p in (REPO / "predictor" / "assets").glob("*")) < 20e6
+
+
+# ----------------------------------------------------------------------------------------------
+# TrajNet++ ndjson in and out
+def write_ndjson_rows(path: Path, rows, scenes: bool = True) -> Path:
+    """TrajNet++'s layout, written by its own writer: scene rows, then a track row per (frame, ped)."""
+    from trajnetplusplustools.data import SceneRow, TrackRow
+    from trajnetplusplustools.writers import trajnet
+
+    lines = [trajnet(SceneRow(0, 1, rows[0][0], rows[-1][0], 2.5, [1, []]))] if scenes else []
+    lines += [trajnet(TrackRow(f, p, x, y)) for f, p, x, y in rows]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_an_ndjson_file_reads_as_the_same_table(tmp_path):
+    rows = [(f, p, round(x, 2), round(y, 2)) for f, p, x, y in scene_rows()]  # the writer keeps centimetres
+    txt = read_file(write_rows(tmp_path / "scene.txt", rows, " "))
+    nd = read_file(write_ndjson_rows(tmp_path / "scene.ndjson", rows))
+    pd.testing.assert_frame_equal(txt, nd)
+    assert txt.attrs["frame_step"] == nd.attrs["frame_step"] == 10
+
+
+def test_a_bad_ndjson_line_is_named(tmp_path):
+    path = write_ndjson_rows(tmp_path / "bad.ndjson", scene_rows()[:30])
+    lines = path.read_text().splitlines()
+    lines[7] = '{"track": {"f": 10, "p": 2, "x": 1.0}}'  # no y
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataFileError, match="bad.ndjson.*line 8"):
+        read_file(path)
+    path.write_text(lines[0] + "\n")
+    with pytest.raises(DataFileError, match="no track rows"):
+        read_file(path)
+
+
+def test_predict_writes_trajnet_ndjson_that_trajnet_reads_back(tmp_path, models):
+    from trajnetplusplustools import Reader
+
+    path = write_ndjson_rows(tmp_path / "scene.ndjson", [(f, p, round(x, 2), round(y, 2))
+                                                         for f, p, x, y in scene_rows()])
+    predictor = Predictor.load(models["embed"], scorer_path=models["scorer"])
+    result = predictor.predict_file_result(path)
+    out = result.write(tmp_path / "pred.ndjson")[0]
+    reader = Reader(str(out), scene_type="paths")
+    scenes = list(reader.scenes())
+    assert len(scenes) == result.predictions.groupby(["frame", "ped"]).ngroups == 4
+    for _, paths in scenes:
+        primary = paths[0]
+        assert len(primary) == 12 and {r.prediction_number for r in primary} == {0}
+        mine = result.predictions[(result.predictions["ped"] == primary[0].pedestrian)].sort_values("step")
+        assert [r.frame for r in primary] == list(230 + 10 * mine["step"])
+        np.testing.assert_allclose([r.x for r in primary], mine["x"], atol=0.005 + 1e-9)  # centimetres

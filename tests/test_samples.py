@@ -3,6 +3,8 @@ multimodal head: reference values computed independently, properties, leakage, b
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -17,7 +19,7 @@ from predictor.model.improved import local_rollout
 from predictor.model.modes import Encoding, hypotheses, mode_loss
 from predictor.model.network import ModelConfig, SocialLSTM
 from predictor.model.rollout import predict
-from predictor.training.modes import ModesConfig, encode_windows, fit_modes, validation_figures
+from predictor.training.modes import ModesConfig, encode_windows, fit_modes, head_loss, validation_figures
 
 IMPROVED = dict(frame="local", cv_residual=True, reflect_average=True, still_speed=0.05, sampling="trajectory")
 
@@ -119,9 +121,44 @@ def test_the_record_labels_its_rule_and_scores_sampled_cv() -> None:
     assert block["kde_nll_floored"] == 0  # everyone walks: no coinciding samples
 
 
-def _improved(seed: int = 0, modes: int = 0) -> SocialLSTM:
+def _improved(seed: int = 0, modes: int = 0, scale: bool = False) -> SocialLSTM:
     torch.manual_seed(seed)
-    return SocialLSTM(ModelConfig(fusion="none", modes=modes, **IMPROVED)).eval()
+    return SocialLSTM(ModelConfig(fusion="none", modes=modes, mode_scale=scale, **IMPROVED)).eval()
+
+
+def test_the_scale_multiplies_every_residual_of_a_walker_and_reads_its_speeds() -> None:
+    ws = synthetic_windows([3, 4], seed=7)
+    model = _improved(seed=3, modes=4, scale=True)
+    enc = encode_windows(model, ws, None)
+    last = model.modes.layers[-1]
+    with torch.no_grad():
+        last.weight[-1].zero_()  # the scale's row: a constant log-factor
+        last.bias[-1] = 0.0
+        base = hypotheses(model, enc, 12).trajectories
+        last.bias[-1] = math.log(0.25)
+        quarter = hypotheses(model, enc, 12).trajectories
+    cv = torch.as_tensor(baselines.constant_velocity(ws.observed(), 12), dtype=base.dtype)
+    moving = ~torch.as_tensor(np.linalg.norm(np.diff(ws.observed(), axis=1), axis=-1).min(axis=1) / ws.dt < 0.05)
+    # the residual on constant velocity shrinks by exactly the factor (standing walkers: on their last position)
+    torch.testing.assert_close((quarter - cv[:, None])[moving], 0.25 * (base - cv[:, None])[moving], atol=1e-5, rtol=0)
+    speeds = np.stack((np.linalg.norm(ws.observed()[:, -1] - ws.observed()[:, -2], axis=-1),
+                       np.linalg.norm(np.diff(ws.observed(), axis=1), axis=-1).mean(axis=1)), -1) / ws.dt
+    torch.testing.assert_close(enc.speeds, torch.as_tensor(speeds, dtype=enc.speeds.dtype), atol=1e-5, rtol=1e-5)
+
+
+def test_the_kde_term_of_the_loss_is_the_metric() -> None:
+    ws = synthetic_windows([3, 4, 2], seed=5)
+    model = _improved(seed=4, modes=6, scale=True)
+    enc = encode_windows(model, ws, None)
+    truth = torch.as_tensor(ws.future())
+    hyp = hypotheses(model, enc, 12)
+    plain, _ = head_loss(hyp, truth, ModesConfig(k=6))
+    with_kde, parts = head_loss(hyp, truth, ModesConfig(k=6, kde_weight=2.0))
+    metric, _ = samples.kde_nll(hyp.trajectories.detach().transpose(0, 1), truth)
+    assert parts["kde_nll"] == pytest.approx(metric, rel=1e-4)  # float32 loss, float64 metric: one definition
+    assert float((with_kde - plain).detach()) == pytest.approx(2.0 * metric, rel=1e-4)
+    with_kde.backward()
+    assert model.modes.layers[-1].weight.grad.abs().sum() > 0
 
 
 def test_an_untrained_head_with_a_zero_output_layer_is_constant_velocity_k_times() -> None:

@@ -35,6 +35,10 @@ def test_submitit_local_sweep_then_report(tmp_path: Path) -> None:
     written = make_report(sweep_dir)
     text = written["markdown"].read_text()
     assert "Constant velocity" in text and "Linear" in text and "HOTEL" in text
+    assert "TrajNet++ categories" in text and (sweep_dir / "report" / "results_per_type.csv").is_file()
+    per_type = records[0]["per_type"]
+    assert sum(per_type[t]["n"] for t in ("static", "linear", "interacting", "non_interacting")) == records[0][
+        "n_trajectories"]
 
 
 def test_config_errors_are_refused_before_work(tmp_path: Path) -> None:
@@ -52,11 +56,11 @@ def test_a_rerun_sweep_skips_finished_runs_and_refuses_another_config(tmp_path: 
     args = ["-m", "pipelines.stage2_predict", "-m", "hydra/launcher=local", "predictor=constant_velocity",
             "data=synthetic", "data.fold=eth,hotel", f"data.root={tmp_path / 'synthetic'}",
             f"data.cache_dir={tmp_path / 'cache'}", f"hydra.sweep.dir={sweep_dir}", "resume=true"]
-    first = run(args, cwd=tmp_path)
+    first = run([*args, "eval.per_type=false"], cwd=tmp_path)
     assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
     paths = sorted(sweep_dir.rglob("metrics.json"))
     stamps = [p.stat().st_mtime_ns for p in paths]
-    again = run(args, cwd=tmp_path)
+    again = run(args, cwd=tmp_path)  # per_type on: a key that only adds figures, the runs are still finished
     assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
     assert [p.stat().st_mtime_ns for p in paths] == stamps  # nothing rewritten
     logs = "".join(p.read_text() for p in sweep_dir.rglob("stage2_predict.log"))

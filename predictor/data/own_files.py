@@ -23,7 +23,6 @@ are the pedestrians present over the same ``obs_len`` frames ending at one frame
 """
 from __future__ import annotations
 
-import json
 import logging
 import math
 import os
@@ -43,6 +42,7 @@ from predictor.data.eth_ucy import (
     read_trajectory_file,
     windows_from_tables,
 )
+from predictor.data.ndjson import NDJSON_SUFFIX, read_ndjson
 
 logger = logging.getLogger(__name__)
 
@@ -284,50 +284,13 @@ def prepare_table(df: pd.DataFrame, config: FilesConfig, source: str = "table",
     return df
 
 
-NDJSON_SUFFIX = ".ndjson"  # TrajNet++'s scenes files
-
-
-def _ndjson_problem(path: Path) -> str:
-    """Where and why a file is not TrajNet++ ndjson: the first line that is not a track or scene row."""
-    with open(path, encoding="utf-8") as handle:
-        for number, line in enumerate(handle, start=1):
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError as exc:
-                return f"line {number}: not JSON ({exc.msg})"
-            track = row.get("track") if isinstance(row, dict) else None
-            if isinstance(row, dict) and "scene" in row and track is None:
-                continue
-            if not isinstance(track, dict) or any(k not in track for k in ("f", "p", "x", "y")):
-                return f"line {number}: neither a track row {{'track': {{f, p, x, y}}}} nor a scene row"
-    return "unreadable"
-
-
-def read_ndjson(path: str | os.PathLike) -> pd.DataFrame:
-    """The track rows of a TrajNet++ ndjson file as a validated ``frame ped x y`` table (errors name the line)."""
-    from trajnetplusplustools import Reader
-
-    path = Path(path)
-    try:
-        reader = Reader(str(path))
-    except (ValueError, KeyError, TypeError, AttributeError) as exc:
-        raise DataFileError(f"{path}: not a TrajNet++ ndjson file: {_ndjson_problem(path)}") from exc
-    rows = [row for frame_rows in reader.tracks_by_frame.values() for row in frame_rows]
-    if not rows:
-        raise DataFileError(f"{path}: no track rows")
-    table = pd.DataFrame({"frame": [r.frame for r in rows], "ped": [r.pedestrian for r in rows],
-                          "x": [r.x for r in rows], "y": [r.y for r in rows]})
-    table.index = pd.RangeIndex(1, len(table) + 1, name="track row")
-    return validate_dataframe(table, str(path))
-
-
 def read_file(path: str | os.PathLike, config: FilesConfig | None = None,
               homography: np.ndarray | None = None) -> pd.DataFrame:
     """One file read (delimiter as configured; ``*.ndjson``: TrajNet++'s format) and prepared (meters, on the
     ``dt`` grid)."""
     config = config or FilesConfig()
     if Path(path).suffix.lower() == NDJSON_SUFFIX:
-        table = read_ndjson(path)
+        table = validate_dataframe(read_ndjson(path), str(path))
     else:
         table = read_trajectory_file(path, None, config.delimiter)
     return prepare_table(table, config, str(path), homography)

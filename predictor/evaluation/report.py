@@ -72,7 +72,9 @@ def model_label(model: str, fusion: str | None, recipe: str | None = None, score
         if limit:
             tags.append(f"nearest-{limit}")
     if modes and modes.get("k"):
-        tags.append(f"{modes['k']} hypotheses, {modes.get('loss', 'wta')}")
+        extras = (["scaled"] if modes.get("scale") else []) + (
+            [f"kde {modes['kde_weight']:g}"] if modes.get("kde_weight") else [])
+        tags.append(f"{modes['k']} hypotheses, {'+'.join([modes.get('loss', 'wta'), *extras])}")
     return f"{name} [{', '.join(tags)}]" if tags else name
 
 

@@ -18,9 +18,9 @@ import torch
 from torch import Tensor
 
 from predictor.data.eth_ucy import WindowSet
+from predictor.evaluation.samples import KDE_LOG_PDF_FLOOR, kde_log_density, kde_nll
 from predictor.model.batching import make_batch, size_sorted_batches
 from predictor.model.improved import local_rollout
-from predictor.evaluation.samples import KDE_LOG_PDF_FLOOR, kde_log_density, kde_nll
 from predictor.model.modes import MODE_LOSSES, Encoding, Hypotheses, hypotheses, mode_loss
 from predictor.model.network import PlainDict, SocialLSTM
 

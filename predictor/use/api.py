@@ -34,7 +34,8 @@ import pandas as pd
 import torch
 
 from attention_rl.scorer import SHIPPED_SCORER, FrozenScorer, load_scorer
-from predictor.data.own_files import NDJSON_SUFFIX, FilesConfig, Scenes, observed_scenes, prepare_table, read_file
+from predictor.data.ndjson import NDJSON_SUFFIX, write_ndjson
+from predictor.data.own_files import FilesConfig, Scenes, observed_scenes, prepare_table, read_file
 from predictor.model.modes import hypotheses
 from predictor.model.network import Gaussian2D, PairIndex, RolloutResult, SocialLSTM
 from predictor.model.rollout import rollout, sample_rollouts
@@ -170,10 +171,8 @@ class PredictionResult:
 
     def write(self, output: str | os.PathLike) -> tuple[Path, Path]:
         """``output`` (the predictions: CSV, or TrajNet++ ndjson for ``*.ndjson``,
-        :func:`predictor.use.trajnet.write_ndjson`) and ``<output stem>_attention.csv`` beside it (and with
+        :func:`predictor.data.ndjson.write_ndjson`) and ``<output stem>_attention.csv`` beside it (and with
         samples, ``<output stem>_samples.csv`` / ``.ndjson``)."""
-        from predictor.use.trajnet import write_ndjson
-
         output = Path(output)
         output.parent.mkdir(parents=True, exist_ok=True)
         attention_path = output.with_name(f"{output.stem}_attention.csv")

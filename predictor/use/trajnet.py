@@ -259,26 +259,3 @@ def write_filled(result: FillResult, output: str | os.PathLike) -> Path:
     logger.info("wrote %s: %d rows, %d filled", output, result.report.get("rows", 0), len(filled))
     return output
 
-
-def write_ndjson(rows: pd.DataFrame, path: str | os.PathLike, frame_step: int, dt: float, obs_len: int) -> Path:
-    """Predicted futures (columns ``frame`` = the last observed frame, ``ped``, ``sample``, ``step`` from 1,
-    ``x``, ``y``) as TrajNet++ ndjson, each line by ``trajnetplusplustools.writers.trajnet``: a scene row per
-    (frame, ped), its pedestrian the primary, from its first observed to its last predicted frame, at
-    ``1 / dt`` fps, tag 0 (its category needs the future); then a track row per predicted step at frame
-    ``frame + step * frame_step``, ``prediction_number`` the sample, ``scene_id`` the scene's id. (TrajNet++
-    rounds positions to the centimetre.)"""
-    from trajnetplusplustools.data import SceneRow, TrackRow
-    from trajnetplusplustools.writers import trajnet
-
-    path = Path(path)
-    keys = rows[["frame", "ped"]].drop_duplicates().sort_values(["frame", "ped"], kind="mergesort")
-    scene_id = {(int(f), int(p)): i for i, (f, p) in enumerate(keys.itertuples(index=False))}
-    horizon = int(rows["step"].max()) if len(rows) else 0
-    lines = [trajnet(SceneRow(i, p, f - (obs_len - 1) * frame_step, f + horizon * frame_step, 1.0 / dt, 0))
-             for (f, p), i in scene_id.items()]
-    ordered = rows.sort_values(["frame", "ped", "sample", "step"], kind="mergesort")
-    for f, p, k, s, x, y in ordered[["frame", "ped", "sample", "step", "x", "y"]].itertuples(index=False):
-        lines.append(trajnet(TrackRow(int(f) + int(s) * frame_step, int(p), float(x), float(y), int(k),
-                                      scene_id[int(f), int(p)])))
-    path.write_text("\n".join(lines) + "\n")
-    return path

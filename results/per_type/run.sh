@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Issue 22, part 1: the shipped models' figures per TrajNet++ category (eval.per_type), five folds, `embed` and
+# `none`, on exactly the windows constant velocity is scored on. Usage, from a checkout (or a git worktree of the
+# commit named in results/per_type/README.md): bash results/per_type/run.sh [OUT]  (re-running skips finished runs)
+set -euo pipefail
+OUT="${1:-results/per_type/runs}"
+PY="${PYTHON:-.venv/bin/python}"
+for variant in embed none; do
+  for fold in eth hotel univ zara1 zara2; do
+    dir="$OUT/$variant/$fold"
+    [[ -f "$dir/metrics.json" ]] && continue
+    OMP_NUM_THREADS=1 "$PY" -m pipelines.evaluate "checkpoint=predictor/assets/${fold}_${variant}.pt" data=eth_ucy \
+      "data.fold=$fold" eval.category_workers=1 "hydra.run.dir=$dir"
+  done
+done
+"$PY" -m pipelines.report "$OUT" --out "$(dirname "$OUT")/report"
