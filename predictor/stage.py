@@ -33,7 +33,8 @@ from predictor.use.plotting import plot_curves, plot_trajectories
 
 log = logging.getLogger("stage2")
 
-HEAD_FIELDS = ("modes", "mode_steps", "mode_hidden", "mode_scale")  # ModelConfig's multimodal head: fitted anew by modes.k
+# ModelConfig's multimodal head: fitted anew by modes.k
+HEAD_FIELDS = ("modes", "mode_steps", "mode_hidden", "mode_scale")
 DEFAULT_SCORER = SHIPPED_SCORER  # what a run of fusion embed or weighted uses unless scorer.path says otherwise
 
 

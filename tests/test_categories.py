@@ -128,3 +128,13 @@ def test_per_type_figures_are_the_masked_figures_and_cover_everyone() -> None:
         errors[categories.masks()["linear"], -1].mean(), abs=1e-5)
     assert per_type["interacting:leader_follower"]["baselines"]["linear"]["n"] <= per_type["interacting"][
         "baselines"]["linear"]["n"]
+
+
+@pytest.mark.parametrize("fold", ["eth", "hotel", "univ", "zara1", "zara2", "all"])
+def test_the_shipped_categories_cover_every_test_split(fold: str) -> None:
+    """A change of the rules, the package version or the windows needs the shipped entries made again."""
+    from predictor.data.eth_ucy import DataConfig, load_split
+    from predictor.evaluation.categories import shipped
+
+    status = shipped(load_split(DataConfig(fold=fold), "test"))
+    assert status and all(status.values()), status

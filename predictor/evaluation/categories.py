@@ -158,11 +158,16 @@ def _categorise_chunk(args: tuple[np.ndarray, np.ndarray, int, CategoryRules, in
     return categorise_windows(positions, window_start, obs_len, rules, first_row)
 
 
+def _entry_name(positions: np.ndarray, window_start: np.ndarray, obs_len: int, rules: CategoryRules,
+                stem: str) -> tuple[str, str]:
+    key = _cache_key(positions, window_start, obs_len, rules)
+    return f"{stem}-{key[:32]}.npz", key
+
+
 def _file_categories(positions: np.ndarray, window_start: np.ndarray, obs_len: int, rules: CategoryRules,
                      stem: str, cache_dir: Path | None, workers: int) -> tuple[np.ndarray, np.ndarray, str]:
     """One file's windows: from the shipped or the local cache, else computed (``workers`` processes) and cached."""
-    key = _cache_key(positions, window_start, obs_len, rules)
-    name = f"{stem}-{key[:32]}.npz"
+    name, key = _entry_name(positions, window_start, obs_len, rules, stem)
     for folder in (SHIPPED_CACHE, cache_dir):
         if folder is not None and (folder / name).is_file():
             try:
@@ -196,6 +201,27 @@ def _file_categories(positions: np.ndarray, window_start: np.ndarray, obs_len: i
     return type_index, subtypes, "computed"
 
 
+def _file_rows(windows: Any) -> list[tuple[str, int, int, np.ndarray]]:
+    """(stem, first row, end row, file-local window starts) of each file of a WindowSet."""
+    stems = np.asarray(windows.file_stem)
+    out = []
+    for stem in dict.fromkeys(stems.tolist()):
+        ids = np.flatnonzero(stems == stem)
+        if np.any(np.diff(ids) != 1):
+            raise ValueError(f"the windows of {stem} are not contiguous in this WindowSet")
+        lo, hi = int(windows.window_start[ids[0]]), int(windows.window_start[ids[-1] + 1])
+        out.append((str(stem), lo, hi, np.asarray(windows.window_start[ids[0]:ids[-1] + 2], dtype=np.int64) - lo))
+    return out
+
+
+def shipped(windows: Any, rules: CategoryRules | None = None) -> dict[str, bool]:
+    """Per file of a WindowSet, whether the shipped cache holds its categories (no computing)."""
+    rules = rules or CategoryRules()
+    return {stem: (SHIPPED_CACHE / _entry_name(np.asarray(windows.positions[lo:hi]), starts, int(windows.obs_len),
+                                               rules, stem)[0]).is_file()
+            for stem, lo, hi, starts in _file_rows(windows)}
+
+
 def categorise(windows: Any, rules: CategoryRules | None = None, cache_dir: str | os.PathLike | None = None,
                workers: int = 1) -> tuple[Categories, dict[str, str]]:
     """The categories of every trajectory of a WindowSet, file by file (cached), and per file whether the cache
@@ -206,16 +232,10 @@ def categorise(windows: Any, rules: CategoryRules | None = None, cache_dir: str 
     subtypes = np.zeros((n, len(SUBTYPES)), dtype=bool)
     cache = Path(cache_dir) if cache_dir else None
     report: dict[str, str] = {}
-    stems = np.asarray(windows.file_stem)
-    for stem in dict.fromkeys(stems.tolist()):
-        ids = np.flatnonzero(stems == stem)
-        if np.any(np.diff(ids) != 1):
-            raise ValueError(f"the windows of {stem} are not contiguous in this WindowSet")
-        lo, hi = int(windows.window_start[ids[0]]), int(windows.window_start[ids[-1] + 1])
-        starts = np.asarray(windows.window_start[ids[0]:ids[-1] + 2], dtype=np.int64) - lo
+    for stem, lo, hi, starts in _file_rows(windows):
         t, s, state = _file_categories(np.asarray(windows.positions[lo:hi]), starts, int(windows.obs_len), rules,
-                                       str(stem), cache, workers)
-        type_index[lo:hi], subtypes[lo:hi], report[str(stem)] = t, s, state
+                                       stem, cache, workers)
+        type_index[lo:hi], subtypes[lo:hi], report[stem] = t, s, state
     return Categories(type_index, subtypes), report
 
 

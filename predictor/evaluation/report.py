@@ -249,11 +249,19 @@ def collect_per_type(sweep_dir: Path) -> pd.DataFrame:
 
 
 def per_type_table(per_type: pd.DataFrame) -> pd.DataFrame:
-    """Per category, fold and model the mean over seeds of :data:`PER_TYPE_KEYS`, with five-fold averages."""
+    """Per category, fold and model the mean over seeds of :data:`PER_TYPE_KEYS`, and per category and model
+    the average over the folds where the category has pedestrians (``n_folds`` says how many: ETH, for one, has
+    no collision-avoiding walker)."""
     parts = []
     for category in dict.fromkeys(per_type["category"]):
         table = fold_means(per_type[per_type["category"] == category], PER_TYPE_KEYS)
-        parts.append(table.assign(category=category))
+        if table.empty:
+            continue
+        folds = table[table["scene"] != "AVG"]
+        averages = [{"scene": "AVG", "model": model, **part[list(PER_TYPE_KEYS)].mean(skipna=True).to_dict(),
+                     "n_seeds": int(part["n_seeds"].min()), "n_folds": int(part["ade"].notna().sum())}
+                    for model, part in folds.groupby("model", sort=False)]
+        parts.append(pd.concat([folds, pd.DataFrame(averages)], ignore_index=True).assign(category=category))
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
 
 
@@ -263,8 +271,8 @@ def per_type_markdown(table: pd.DataFrame) -> str:
     if avg.empty:
         return ""
     models = [m for m in MODEL_ORDER if m in set(avg["model"])] + sorted(set(avg["model"]) - set(MODEL_ORDER))
-    lines = ["### TrajNet++ categories, five-fold means: ADE / ADE alone (m) / Col-I / Col-II (% of pedestrians)",
-             "", "| category | n (fold mean) | " + " | ".join(models) + " |", "|---" * (len(models) + 2) + "|"]
+    lines = ["### TrajNet++ categories, fold means: ADE / ADE alone (m) / Col-I / Col-II (% of pedestrians)",
+             "", "| category | folds | n (fold mean) | " + " | ".join(models) + " |", "|---" * (len(models) + 3) + "|"]
     for category, part in avg.groupby("category", sort=False):
         cells = []
         for model in models:
@@ -274,7 +282,7 @@ def per_type_markdown(table: pd.DataFrame) -> str:
                 continue
             r = r.iloc[0]
             cells.append(f"{r['ade']:.3f} / {r['ade_alone']:.3f} / {100 * r['col_pred']:.1f} / {100 * r['col_gt']:.1f}")
-        lines.append(f"| {category} | {part['n'].max():.0f} | " + " | ".join(cells) + " |")
+        lines.append(f"| {category} | {int(part['n_folds'].max())} | {part['n'].max():.0f} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 

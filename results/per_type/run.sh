@@ -6,11 +6,11 @@ set -euo pipefail
 OUT="${1:-results/per_type/runs}"
 PY="${PYTHON:-.venv/bin/python}"
 for variant in embed none; do
-  for fold in eth hotel univ zara1 zara2; do
+  for fold in ${FOLDS:-eth hotel univ zara1 zara2}; do
     dir="$OUT/$variant/$fold"
     [[ -f "$dir/metrics.json" ]] && continue
     OMP_NUM_THREADS=1 "$PY" -m pipelines.evaluate "checkpoint=predictor/assets/${fold}_${variant}.pt" data=eth_ucy \
-      "data.fold=$fold" eval.category_workers=1 "hydra.run.dir=$dir"
+      "data.fold=$fold" eval.category_workers=1 ${CATEGORY_CACHE:+"eval.category_cache_dir=$CATEGORY_CACHE"} "hydra.run.dir=$dir"
   done
 done
-"$PY" -m pipelines.report "$OUT" --out "$(dirname "$OUT")/report"
+[[ -n "${FOLDS:-}" ]] || "$PY" -m pipelines.report "$OUT" --out "$(dirname "$OUT")/report"
