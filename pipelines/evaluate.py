@@ -4,8 +4,9 @@
 [data.delimiter=comma] [data.frame_step=12] [data.frame_dt=1/30 data.resample_dt=0.4] [data.homography=H.txt]``
 
 Writes ``metrics.json`` with stage 2's schema (``fold, model, fusion, seed, ade, fde, ade_best_of_20,
-fde_best_of_20, n_windows, n_trajectories, per_file, baselines``) and ``data_report.json`` (every file's
-rows, tracks split, too short, windows) to the run directory. ``fold`` is the data folder's name for
+fde_best_of_20, n_windows, n_trajectories, per_file, per_type, baselines``; ``eval.per_type=false`` drops the
+TrajNet++ categories, which take about 0.1 s a pedestrian for files no cache holds) and ``data_report.json``
+(every file's rows, tracks split, too short, windows) to the run directory. ``*.ndjson`` files are TrajNet++'s. ``fold`` is the data folder's name for
 ``data=files``. The constant-velocity and linear baselines are scored on exactly the same windows.
 """
 

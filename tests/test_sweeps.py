@@ -55,7 +55,8 @@ def test_a_rerun_sweep_skips_finished_runs_and_refuses_another_config(tmp_path: 
     sweep_dir = tmp_path / "sweep"
     args = ["-m", "pipelines.stage2_predict", "-m", "hydra/launcher=local", "predictor=constant_velocity",
             "data=synthetic", "data.fold=eth,hotel", f"data.root={tmp_path / 'synthetic'}",
-            f"data.cache_dir={tmp_path / 'cache'}", f"hydra.sweep.dir={sweep_dir}", "resume=true"]
+            f"data.cache_dir={tmp_path / 'cache'}", f"hydra.sweep.dir={sweep_dir}", "resume=true",
+            "hydra.sweep.subdir=${data.fold}"]  # the run folders do not depend on eval.per_type below
     first = run([*args, "eval.per_type=false"], cwd=tmp_path)
     assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
     paths = sorted(sweep_dir.rglob("metrics.json"))

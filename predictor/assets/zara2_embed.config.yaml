@@ -1,5 +1,5 @@
 # Hydra config of the run that made this model. Its command line was
-#   python -m pipelines.stage2_predict data.fold=zara2 modes.loss=wta modes.from_checkpoint=predictor/assets/$\{data.fold\}_embed.pt modes.k=20 eval.plots=False train.progress_bar=False train.num_threads=1 resume=True
+#   python -m pipelines.stage2_predict data.fold=zara2 seed=0 modes.from_checkpoint=predictor/assets/$\{data.fold\}_embed.pt modes.k=20 modes.loss=wta modes.scale=True modes.kde_weight=1.0 eval.per_type=False eval.plots=False train.progress_bar=False train.num_threads=1 resume=True
 # scorer fingerprint f50d6e959bfec27b489db00c500c8fc74e88b826df2e2ee1f2c9273ac65d073c (shipped as attention_rl/assets/scorer.pt when exported)
 train:
   lr: 0.001
@@ -36,6 +36,8 @@ modes:
   weight_decay: 0.0
   eps: 0.05
   ce_weight: 0.1
+  scale: true
+  kde_weight: 1.0
   from_checkpoint: predictor/assets/${data.fold}_embed.pt
 seed: 0
 study_cell: null
@@ -52,6 +54,16 @@ eval:
   sampled_cv:
     heading_std_deg: null
     speed_log_std: null
+  per_type: false
+  categories:
+    static_threshold: 1.0
+    linear_threshold: 0.5
+    inter_pos_range: 15.0
+    inter_dist_thresh: 5.0
+    grp_dist_thresh: 0.8
+    grp_std_thresh: 0.2
+  category_workers: 2
+  category_cache_dir: ${hydra:runtime.cwd}/.cache/categories
   plots: false
   trajectory_plots: 4
 data:
@@ -82,6 +94,7 @@ predictor:
   modes: 0
   mode_steps: 12
   mode_hidden: 128
+  mode_scale: false
   name: social_lstm
 recipe_name: improved
 preset_name: paper

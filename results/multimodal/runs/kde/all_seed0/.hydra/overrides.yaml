@@ -1,0 +1,11 @@
+- data.fold=all
+- modes.from_checkpoint=predictor/assets/all_scenes.pt
+- modes.k=20
+- modes.loss=wta
+- modes.scale=True
+- modes.kde_weight=1.0
+- eval.per_type=False
+- eval.plots=False
+- train.progress_bar=False
+- train.num_threads=1
+- resume=True

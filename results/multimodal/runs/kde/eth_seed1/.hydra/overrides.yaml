@@ -1,0 +1,12 @@
+- data.fold=eth
+- seed=1
+- modes.from_checkpoint=predictor/assets/$\{data.fold\}_embed.pt
+- modes.k=20
+- modes.loss=wta
+- modes.scale=True
+- modes.kde_weight=1.0
+- eval.per_type=False
+- eval.plots=False
+- train.progress_bar=False
+- train.num_threads=1
+- resume=True
