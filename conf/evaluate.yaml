@@ -25,7 +25,7 @@ eval:
     grp_dist_thresh: 0.8    # m: a group walks this close on average ...
     grp_std_thresh: 0.2     # m: ... with the distance this steady
   category_workers: 2  # processes that categorise a file no cache holds (about 0.1 s a pedestrian)
-  category_cache_dir: ${hydra:runtime.cwd}/.cache/categories  # keyed by the windows' contents (the ETH/UCY
+  category_cache_dir: .cache/categories  # under the working directory, keyed by the windows' contents (the ETH/UCY
   #                      test sets' entries ship in predictor/datasets/eth_ucy/categories/)
   batch_windows: 256
   max_pairs: 400000

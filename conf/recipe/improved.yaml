@@ -1,14 +1,16 @@
 # @package _global_
 # Stage 2 as issue 12 rebuilt it: the same network as `paper`, but each pedestrian in its own frame
 # (equivariant to rotating, reflecting and shifting the scene), the mean a residual on constant velocity
-# (untrained = CV; standing pedestrians stay still), trained on its own free-running 12-step rollout
+# (untrained = CV; standing pedestrians continue their last step), trained on its own free-running 12-step rollout
 # (mean Euclidean error + a small NLL for sigma/rho), AdamW with a cosine schedule.
 recipe_name: improved
 predictor:
   frame: local
   cv_residual: true
   reflect_average: true     # the scene and its mirror image averaged: exact reflection equivariance
-  still_speed: 0.05         # m/s: observed speeds all below it = standing, predicted exactly still
+  still_speed: 0.05         # m/s: observed speeds all below it = standing, predicted by still_rule:
+  still_rule: cv            # their last observed step continued, no residual (CV beat staying still for them on
+  #                           every fold's train and val split: standing people drift along their last step)
   sampling: trajectory      # best-of-20 draws: one correlated draw per trajectory (chosen on HOTEL validation)
 modes:
   k: 20                     # a 20-hypothesis head fitted on the trained encoder (predictor/model/modes.py, issue 23):

@@ -6,6 +6,7 @@ defaults:
   - override /recipe: improved
 study_cell: improved_embed_near5
 predictor:
+  still_rule: stay   # standing pedestrians predicted still: the study ran before the recipe's cv rule (issue 22)
   fusion: embed
 scorer:
   kind: trained

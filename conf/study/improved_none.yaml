@@ -4,6 +4,7 @@ defaults:
   - override /recipe: improved
 study_cell: improved_none
 predictor:
+  still_rule: stay   # standing pedestrians predicted still: the study ran before the recipe's cv rule (issue 22)
   fusion: none
 scorer:
   kind: trained

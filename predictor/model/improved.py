@@ -19,7 +19,10 @@ Why each piece (issue 12 measured the paper's model losing to constant velocity,
 * **Residual on CV.** The mean is ``last displacement + residual``, and the residual's output rows are
   zero-initialised (``SocialLSTM``), so an untrained model predicts exactly CV; training only has to
   learn where CV is wrong. A pedestrian whose observed speeds are all below ``still_speed`` is standing:
-  its mean displacement is exactly 0 at every step (the paper model drifted such pedestrians 0.4-0.6 m).
+  its mean displacement is exactly 0 at every step (``still_rule=stay``; the paper model drifted such pedestrians
+  0.4-0.6 m), or exactly its last observed step (``still_rule=cv``: no residual; on every fold's train and val
+  split constant velocity beats staying for them, e.g. 0.102 against 0.125 m ADE on ETH's val, since standing
+  people drift slowly along their last step).
 * **Trained as used.** The training loss (:func:`rollout_loss`) runs this same rollout on the model's own
   means, scorer weights at predicted steps from predicted positions, and backpropagates through it.
 * The LSTM starts at the first frame with a displacement (frame 1), not at a zero-displacement frame 0.
@@ -278,6 +281,7 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
 
     cur_frames, cur_heading, last = frames_obs[-1], heading[-1], x[:, -1]
     cur_d_w, last_w = x_w[:, -1] - x_w[:, -2], x_w[:, -1]  # world: CV is exact there
+    still_step = cur_d_w[:N] if cfg.still_rule == "cv" else torch.zeros_like(cur_d_w[:N])
     inputs = list(obs.unbind(1))
     preds, means, steps = [], [], []
     per_trajectory = sample and cfg.sampling == "trajectory" and teacher is None
@@ -291,7 +295,7 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
             mean = cur_d_w + mean  # exactly CV where the residual is 0
         if copies == 2:
             mean = 0.5 * (mean[:N] + mirror(mean[N:]))
-        mean = torch.where(still[:N, None], torch.zeros_like(mean), mean)  # standing: exactly still, no drift
+        mean = torch.where(still[:N, None], still_step, mean)  # standing: still_rule, no residual
         means.append(mean)
         steps.append((g, to_w))
         if teacher is not None:

@@ -44,6 +44,7 @@ from attention_rl.features import Features
 FUSIONS = ("embed", "weighted", "none")
 FRAMES = ("world", "local")
 SAMPLINGS = ("step", "trajectory")
+STILL_RULES = ("stay", "cv")  # what a standing pedestrian (still_speed) is predicted to do
 
 
 class PlainDict:
@@ -79,7 +80,9 @@ class ModelConfig(PlainDict):
     frame: str = "world"  # world: world-frame displacements | local: each pedestrian in its own frame
     cv_residual: bool = False  # the mean is a residual on constant velocity (zero-initialised: untrained = CV)
     reflect_average: bool = False  # average the scene with its mirror image: exact reflection equivariance
-    still_speed: float = 0.0  # m/s; observed speeds all below it = standing: predicted exactly still (0 = off)
+    still_speed: float = 0.0  # m/s; observed speeds all below it = standing, predicted by still_rule (0 = off)
+    still_rule: str = "stay"  # stay: exactly at its last position | cv: its last observed step continued, no
+    #                           residual (standing people drift along their last step: predictor.model.improved)
     sampling: str = "step"  # improved model's samples: step (feed back a draw each step) | trajectory (one
     #                         draw per trajectory, its offsets summed over the steps' covariances)
     modes: int = 0  # hypotheses of the multimodal head (predictor.model.modes; 0 = none, the samples are Gaussian)
@@ -102,6 +105,8 @@ class ModelConfig(PlainDict):
         if self.still_speed > 0 and not self.cv_residual:
             raise ValueError("predictor.still_speed > 0 needs predictor.cv_residual=true (a standing pedestrian "
                              "is predicted by constant velocity, i.e. still)")
+        if self.still_rule not in STILL_RULES:
+            raise ValueError(f"predictor.still_rule must be one of {STILL_RULES}, got {self.still_rule!r}")
         if self.sampling not in SAMPLINGS:
             raise ValueError(f"predictor.sampling must be one of {SAMPLINGS}, got {self.sampling!r}")
         for name in ("modes", "mode_steps", "mode_hidden"):
