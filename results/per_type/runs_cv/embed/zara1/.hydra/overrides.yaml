@@ -1,0 +1,4 @@
+- checkpoint=predictor/assets/zara1_embed.pt
+- data=eth_ucy
+- data.fold=zara1
+- eval.category_workers=1

@@ -1,0 +1,4 @@
+- checkpoint=predictor/assets/zara2_embed.pt
+- data=eth_ucy
+- data.fold=zara2
+- eval.category_workers=1

@@ -1,0 +1,4 @@
+- checkpoint=predictor/assets/univ_none.pt
+- data=eth_ucy
+- data.fold=univ
+- eval.category_workers=1

@@ -1,0 +1,4 @@
+- checkpoint=predictor/assets/zara1_none.pt
+- data=eth_ucy
+- data.fold=zara1
+- eval.category_workers=1
