@@ -13,4 +13,5 @@ for variant in embed none; do
       "data.fold=$fold" eval.category_workers=1 ${CATEGORY_CACHE:+"eval.category_cache_dir=$CATEGORY_CACHE"} "hydra.run.dir=$dir"
   done
 done
-[[ -n "${FOLDS:-}" ]] || "$PY" -m pipelines.report "$OUT" --out "$(dirname "$OUT")/report"
+name="$(basename "$OUT")"  # runs -> report, runs_cv -> report_cv
+[[ -n "${FOLDS:-}" ]] || "$PY" -m pipelines.report "$OUT" --out "$(dirname "$OUT")/report${name#runs}"
