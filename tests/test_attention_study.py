@@ -259,19 +259,28 @@ def test_a_control_checkpoint_rebuilds_its_scorer_and_checks_it() -> None:
 def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_path: Path) -> None:
     """results/attention_study.csv's (improved, zara1, embed, default+nearest5, 0) row and pipelines.evaluate on
     the shipped predictor/assets/zara1_embed.pt agree: the shipped model is the study's seed-0 model of the
-    default recipe (the trained scorer on each target's 5 nearest neighbours), plus a multimodal head."""
+    default recipe (the trained scorer on each target's 5 nearest neighbours), plus a multimodal head, and since
+    issue 22 the recipe's still rule (cv; the study's runs stayed still): evaluated with the study's rule it
+    gives the study's figures."""
     import subprocess
     import sys
 
+    from attention_rl.artifacts import atomic_torch_save
+    from predictor.training.checkpoint import load_checkpoint
+
     repo = Path(__file__).resolve().parents[1]
+    _, shipped = load_checkpoint(repo / "predictor" / "assets" / "zara1_embed.pt")
+    assert shipped["model_config"]["still_rule"] == "cv"
+    as_studied = tmp_path / "zara1_embed_stay.pt"
+    atomic_torch_save(shipped | {"model_config": shipped["model_config"] | {"still_rule": "stay"}}, as_studied)
     table = pd.read_csv(repo / "results" / "attention_study.csv")
     row = table[(table.recipe == "improved") & (table.fold == "zara1") & (table.fusion == "embed")
                 & (table.scorer == "default+nearest5") & (table.seed == 0)]
     assert len(row) == 1, "the study's seed-0 zara1 embed (nearest 5) run has not landed in results/attention_study.csv"
-    subprocess.run([sys.executable, "-m", "pipelines.evaluate", "checkpoint=predictor/assets/zara1_embed.pt",
-                    "data=eth_ucy", "data.fold=zara1", f"hydra.run.dir={tmp_path}"], cwd=repo, check=True,
-                   capture_output=True)
-    record = json.loads((tmp_path / "metrics.json").read_text())
+    subprocess.run([sys.executable, "-m", "pipelines.evaluate", f"checkpoint={as_studied}", "data=eth_ucy",
+                    "data.fold=zara1", "eval.per_type=false", f"hydra.run.dir={tmp_path / 'run'}"], cwd=repo,
+                   check=True, capture_output=True)
+    record = json.loads((tmp_path / "run" / "metrics.json").read_text())
     # the deterministic figures: the shipped model's 20 samples are its multimodal head's since issue 23
     # (the head leaves the mean rollout untouched), the study's were Gaussian draws
     for key in [c for c in STUDY_COLUMNS[5:] if "best_of" not in c]:
