@@ -23,7 +23,13 @@ from predictor.data.eth_ucy import ALL_SCENES, DataConfig, WindowSet, load_split
 from predictor.data.synthetic import make_synthetic_dataset
 from predictor.evaluation.baselines import fit_sampled_cv
 from predictor.evaluation.categories import PerTypeSettings
-from predictor.evaluation.record import BASELINES, SAMPLED_CV_SEED, evaluation_record, model_metrics
+from predictor.evaluation.record import (
+    BASELINES,
+    SAMPLED_CV_SEED,
+    evaluation_record,
+    model_metrics,
+    with_type_baselines,
+)
 from predictor.training.attention_cache import scorer_fingerprint
 from predictor.training.checkpoint import CheckpointError, load_checkpoint
 from predictor.training.loop import train
@@ -229,8 +235,7 @@ def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], 
             plot_curves(history, run_dir / "training_curves.png")
             plot_trajectories(model, test_set, scorer, settings.trajectory_plots, run_dir / "trajectories")
     if categories is not None:  # each category's baselines beside the model's figures
-        record["per_type"] = {key: record["per_type"][key] | {"baselines": row["baselines"]}
-                              for key, row in reference["per_type"].items()}
+        record["per_type"] = with_type_baselines(record["per_type"], reference["per_type"])
     record |= {"baselines": base, "col_gt": reference["col_gt"], "wall_seconds": time.perf_counter() - started,
                "device": _device_name(settings), "torch_threads": _torch_threads(), "code_revision": code_revision(),
                "config": config}

@@ -67,6 +67,12 @@ def type_figures(pred: np.ndarray, truth: np.ndarray, window_start: np.ndarray, 
     return out
 
 
+def with_type_baselines(per_type: dict[str, dict[str, Any]], reference: dict[str, dict[str, Any]]
+                        ) -> dict[str, dict[str, Any]]:
+    """A model's ``per_type`` with each category's ``baselines`` from a record of the same windows."""
+    return {key: per_type.get(key, {}) | {"baselines": row["baselines"]} for key, row in reference.items()}
+
+
 def sample_metrics(draws: np.ndarray, test_set: WindowSet, best_of: str
                    ) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
     """Best-of-K (by ``best_of``), KDE-NLL and the mean over samples of K draws (K, N, T, 2), and the
@@ -156,7 +162,8 @@ def evaluation_record(model: Any, test_set: WindowSet, scorer: Any = None, sampl
     if categories is not None:  # each category's baselines beside the model's figures
         per_baseline = {name: figures.pop("per_type") for name, figures in record["baselines"].items()
                         if "per_type" in figures}
-        record["per_type"] = {key: record.get("per_type", {}).get(key, {}) | {
-            "baselines": {name: rows[key] for name, rows in per_baseline.items()}} for key in categories.masks()}
+        reference = {key: {"baselines": {name: rows[key] for name, rows in per_baseline.items()}}
+                     for key in categories.masks()}
+        record["per_type"] = with_type_baselines(record.get("per_type", {}), reference)
     record["col_gt"] = ground_truth_collisions(test_set)
     return record

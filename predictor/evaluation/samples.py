@@ -59,6 +59,14 @@ def best_of(samples: Any, truth: Any, window_start: np.ndarray, rule: str = "ped
     raise ValueError(f"eval.best_of must be one of {list(BEST_OF)}, got {rule!r}")
 
 
+def kde_bandwidth(samples: torch.Tensor) -> torch.Tensor:
+    """(N, T, 2, 2) kernel covariance of the samples (K, N, T, 2) at each cell, before the variance floor:
+    Scott's factor K^(-1/6) in 2-D (squared) on the samples' unbiased covariance, as ``gaussian_kde``."""
+    K = samples.shape[0]
+    centred = samples - samples.mean(dim=0)
+    return torch.einsum("knti,kntj->ntij", centred, centred) / (K - 1) * K ** (-2.0 / 6.0)
+
+
 def kde_log_density(samples: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
     """(N, T) log-density of the truth (N, T, 2) under the KDE of the samples (K, N, T, 2) at each step:
     ``scipy.stats.gaussian_kde``'s estimate (Scott's factor K^(-1/6) in 2-D on the samples' unbiased
@@ -66,8 +74,7 @@ def kde_log_density(samples: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
     term trains on it), evaluated for all cells at once (scipy fits one KDE per call, 2.5 ms a cell, about
     12 minutes for the UNIV test set). The one definition behind :func:`kde_nll`."""
     K = samples.shape[0]
-    centred = samples - samples.mean(dim=0)
-    cov = torch.einsum("knti,kntj->ntij", centred, centred) / (K - 1) * K ** (-2.0 / 6.0)  # (N, T, 2, 2)
+    cov = kde_bandwidth(samples)
     a = cov[..., 0, 0] + KDE_MIN_VARIANCE
     d = cov[..., 1, 1] + KDE_MIN_VARIANCE
     b = cov[..., 0, 1]
@@ -87,13 +94,12 @@ def kde_nll(samples: Any, truth: Any) -> tuple[float, int]:
     if samples.ndim != 4 or samples.shape[1:] != truth.shape or samples.shape[0] < 3:
         raise ValueError(f"samples must be (K >= 3, N, T, 2) matching truth (N, T, 2), got {samples.shape} "
                          f"and {truth.shape}")
-    K = samples.shape[0]
-    centred = samples - samples.mean(axis=0)
-    cov = np.einsum("knti,kntj->ntij", centred, centred) / (K - 1) * K ** (-2.0 / 6.0)
-    spread_det = cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] ** 2
-    floored = int((spread_det <= 1e-12 * (cov[..., 0, 0] + cov[..., 1, 1]) ** 2).sum())
+    samples_t, truth_t = torch.from_numpy(samples), torch.from_numpy(truth)
     with torch.no_grad():
-        log_pdf = kde_log_density(torch.from_numpy(samples), torch.from_numpy(truth)).numpy()
+        cov = kde_bandwidth(samples_t)
+        spread_det = cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] ** 2
+        floored = int((spread_det <= 1e-12 * (cov[..., 0, 0] + cov[..., 1, 1]) ** 2).sum())
+        log_pdf = kde_log_density(samples_t, truth_t).numpy()
     return float(-np.maximum(log_pdf, KDE_LOG_PDF_FLOOR).mean()), floored
 
 

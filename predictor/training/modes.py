@@ -1,9 +1,15 @@
 """Fitting the multimodal head (:mod:`predictor.model.modes`) on a trained `improved` model's frozen encoder.
 
 The encoder's state after the observed frames is computed once per trajectory (eval mode, no gradient), so the
-head trains in seconds and the deterministic prediction stays the trained model's, bit for bit. The epoch kept
-is the one with the best best-of-K ADE on the validation split (time-split parts of the training scenes, never
-the test scene). One seed drives the head's initialisation and the minibatch order.
+head trains in seconds and the deterministic prediction stays the trained model's, bit for bit.
+
+The loss is ``modes.loss`` plus ``modes.kde_weight`` times the KDE-NLL of the truth under the K hypotheses
+themselves (:func:`predictor.evaluation.samples.kde_log_density`, clipped as the metric is). Winner-takes-all
+alone makes the K a cover of the futures, good for best-of-K: a standing walker keeps hypotheses spread out
+for the few who start to walk, and the KDE of its K futures is wide where the truth barely moves. The KDE term
+makes them samples of the futures instead. The epoch kept has the smallest best-of-K ADE + ``kde_weight`` x
+KDE-NLL on the validation split (time-split parts of the training scenes, never the test scene). One seed
+drives the head's initialisation and the minibatch order.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import torch
 from torch import Tensor
 
 from predictor.data.eth_ucy import WindowSet
+from predictor.evaluation.metrics import best_of_k
 from predictor.evaluation.samples import KDE_LOG_PDF_FLOOR, kde_log_density, kde_nll
 from predictor.model.batching import make_batch, size_sorted_batches
 from predictor.model.improved import local_rollout
@@ -90,10 +97,10 @@ def encode_windows(model: SocialLSTM, windows: WindowSet, scorer: Any, batch_win
 
 def head_loss(hyp: Hypotheses, truth: Tensor, cfg: ModesConfig) -> tuple[Tensor, dict[str, float]]:
     """The head's training loss: ``cfg.loss`` (:func:`predictor.model.modes.mode_loss`) plus ``cfg.kde_weight``
-    times the KDE-NLL of the truth under the K hypotheses themselves (the module docstring says why)."""
+    times the KDE-NLL of the truth under the K hypotheses themselves (the module docstring says why).
+    A future no hypothesis comes near costs at most -KDE_LOG_PDF_FLOOR nats, as in the metric."""
     loss, parts = mode_loss(hyp, truth, cfg.loss, cfg.eps, cfg.ce_weight)
     if cfg.kde_weight > 0:
-        # clipped as the metric is: a future no hypothesis comes near costs at most KDE_LOG_PDF_FLOOR
         nll = -kde_log_density(hyp.trajectories.transpose(0, 1), truth).clamp(min=KDE_LOG_PDF_FLOOR).mean()
         loss = loss + cfg.kde_weight * nll
         parts["kde_nll"] = float(nll.detach())
@@ -101,15 +108,14 @@ def head_loss(hyp: Hypotheses, truth: Tensor, cfg: ModesConfig) -> tuple[Tensor,
 
 
 def validation_figures(model: SocialLSTM, enc: Encoding, truth: Tensor, chunk: int = 4096) -> tuple[float, float]:
-    """(best-of-K ADE per pedestrian, KDE-NLL as the evaluation computes it) of the head's hypotheses."""
+    """(best-of-K ADE per pedestrian, KDE-NLL) of the head's hypotheses, as the evaluation computes them."""
     total, nll = 0.0, 0.0
     with torch.no_grad():
         for s in range(0, truth.shape[0], chunk):
             idx = torch.arange(s, min(s + chunk, truth.shape[0]))
-            traj = hypotheses(model, enc.rows(idx), truth.shape[1]).trajectories
-            err = torch.linalg.vector_norm(traj - truth[idx, None], dim=-1).mean(-1)
-            total += float(err.min(dim=1).values.sum())
-            nll += kde_nll(traj.transpose(0, 1), truth[idx])[0] * len(idx)
+            draws = hypotheses(model, enc.rows(idx), truth.shape[1]).trajectories.transpose(0, 1)  # (K, n, T, 2)
+            total += float(best_of_k(draws, truth[idx])[0].sum())
+            nll += kde_nll(draws, truth[idx])[0] * len(idx)
     n = max(truth.shape[0], 1)
     return total / n, nll / n
 
