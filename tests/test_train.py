@@ -51,7 +51,7 @@ def test_tiny_training_decreases_the_loss(tmp_path, data, scorer):
     assert min(val_losses[1:]) < val_losses[0] - 0.5
     rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
     assert [int(r["epoch"]) for r in rows] == list(range(1, 7))
-    assert set(rows[0]) == {"epoch", "train_loss", "val_loss", "val_ade", "val_fde", "seconds"}
+    assert set(rows[0]) == {"epoch", "train_loss", "val_loss", "val_ade", "val_fde", "val_col", "seconds"}
     # attention cache written and reused
     assert list((tmp_path / "cache").glob("attention_*.pt"))
 

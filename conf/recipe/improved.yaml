@@ -31,6 +31,8 @@ train:
   loss: rollout
   nll_weight: 0.01
   fde_weight: 0.0
+  collision_weight: 0.0     # the collision hinge on the rollout's own predictions (predictor.model.collision)
+  collision_distance: 0.2   # m between predicted centres: Col-I's 2 x 0.1 m
   augment: reflect          # with mirror_in_training=false: one copy on randomly mirrored scenes
   mirror_in_training: false # half the training cost; validation and test use the mirror average
   patience: 0

@@ -38,6 +38,7 @@ import torch
 from torch import Tensor
 
 from attention_rl.features import Features, FeatureSpec, frame_axes, last_headings, next_headings
+from predictor.model.collision import collision_hinge
 from predictor.model.modes import Encoding
 from predictor.model.network import (
     Gaussian2D,
@@ -395,7 +396,8 @@ def draw_trajectories(predictions: Tensor, covariances: Tensor, n_samples: int,
 
 def rollout_loss(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any, obs_len: int, pred_len: int,
                  dt: float, teacher_forcing: bool = False, nll_weight: float = 0.01, fde_weight: float = 0.0,
-                 detach_mean_in_nll: bool = True, reflect_average: bool | None = None
+                 detach_mean_in_nll: bool = True, reflect_average: bool | None = None,
+                 collision_weight: float = 0.0, collision_distance: float = 0.2
                  ) -> tuple[Tensor, dict[str, float]]:
     """Training loss on the 12 predicted frames only (no loss on observed frames).
 
@@ -403,6 +405,9 @@ def rollout_loss(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer:
     FDE), plus ``nll_weight`` x the NLL of each true step displacement under that step's Gaussian; with
     ``detach_mean_in_nll`` the NLL trains sigma/rho only and the mean is driven by the ADE-aligned term
     (the NLL's 1/sigma^2 weighting chased 2 cm errors in the paper recipe). Teacher-forced: the NLL alone.
+    ``collision_weight`` adds :func:`predictor.model.collision.collision_hinge` of the free-running rollout: every
+    pedestrian of a window is predicted together, so a pair the model walks into each other (closer than
+    ``collision_distance``) is penalised.
     """
     truth = positions[:, obs_len:obs_len + pred_len].to(model.output.weight.dtype)
     r = local_rollout(model, positions, pairs, scorer, obs_len, pred_len, dt,
@@ -417,4 +422,9 @@ def rollout_loss(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer:
     mean = r.mean_displacements.detach() if detach_mean_in_nll else r.mean_displacements
     nll = covariance_nll(true_d - mean, r.covariances).mean()
     loss = ade + fde_weight * fde + nll_weight * nll
-    return loss, {"ade": float(ade.detach()), "fde": float(fde.detach()), "nll": float(nll.detach())}
+    parts = {"ade": float(ade.detach()), "fde": float(fde.detach()), "nll": float(nll.detach())}
+    if collision_weight > 0:
+        col = collision_hinge(r.predictions, truth, pairs, collision_distance)
+        loss = loss + collision_weight * col
+        parts["collision"] = float(col.detach())
+    return loss, parts

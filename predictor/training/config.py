@@ -46,6 +46,8 @@ class TrainConfig(PlainDict):
     loss: str = "teacher_forced_nll"  # teacher_forced_nll | rollout (free-running, ADE-aligned + small NLL)
     nll_weight: float = 0.01  # rollout loss: weight of the NLL term (keeps sigma/rho meaningful)
     fde_weight: float = 0.0  # rollout loss: weight of an extra FDE term
+    collision_weight: float = 0.0  # rollout loss: weight of the collision hinge (predictor.model.collision)
+    collision_distance: float = 0.2  # metres between two predicted centres below which the hinge acts (Col-I's)
     augment: str = "none"  # none | reflect | rotate_reflect: random whole-scene transforms of training windows
     patience: int = 0  # stop after this many epochs without a better validation ADE (0 = never)
     mirror_in_training: bool = True  # False: train one copy (not the mirror average) on randomly reflected
@@ -58,10 +60,14 @@ class TrainConfig(PlainDict):
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise ValueError(f"train.{name} must be one of {allowed}, got {getattr(self, name)!r}")
-        for name in ("weight_decay", "min_lr_ratio", "nll_weight", "fde_weight"):
+        for name in ("weight_decay", "min_lr_ratio", "nll_weight", "fde_weight", "collision_weight",
+                     "collision_distance"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
                 raise ValueError(f"train.{name} must be a number >= 0, got {value!r}")
+        if self.collision_weight > 0 and self.loss != "rollout":
+            raise ValueError("train.collision_weight > 0 needs train.loss=rollout (it penalises the free-running "
+                             "rollout's own collisions)")
         if self.min_lr_ratio > 1:
             raise ValueError(f"train.min_lr_ratio must be <= 1, got {self.min_lr_ratio}")
         if not isinstance(self.mirror_in_training, bool):

@@ -45,7 +45,7 @@ from predictor.training.config import TrainConfig
 
 log = logging.getLogger(__name__)
 
-METRIC_FIELDS = ("epoch", "train_loss", "val_loss", "val_ade", "val_fde", "seconds")
+METRIC_FIELDS = ("epoch", "train_loss", "val_loss", "val_ade", "val_fde", "val_col", "seconds")
 
 
 class TrainingDivergedError(FloatingPointError):
@@ -221,7 +221,9 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                 loss, _ = rollout_loss(model, pos, b.pairs.to(device), scorer, obs_len, pred_len, dt,
                                        teacher_forcing=train_cfg.loss == "teacher_forced_nll",
                                        nll_weight=train_cfg.nll_weight, fde_weight=train_cfg.fde_weight,
-                                       reflect_average=None if train_cfg.mirror_in_training else False)
+                                       reflect_average=None if train_cfg.mirror_in_training else False,
+                                       collision_weight=train_cfg.collision_weight,
+                                       collision_distance=train_cfg.collision_distance)
             else:
                 raw = model(pos, b.pairs.to(device), None if b.attention is None else b.attention.to(device))
                 loss = sequence_nll(model, raw, pos, F)
@@ -247,12 +249,13 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                          device=device)
         truth = val_set.positions[:, val_set.obs_len:]
         val_ade, val_fde = metrics.ade(det, truth), metrics.fde(det, truth)
+        val_col = metrics.collision_rate(det, val_set.window_start)  # Col-I of the validation rollout
         if stepwise:  # the mean part of the rollout loss, on the deterministic validation rollout
             val_loss = val_ade + train_cfg.fde_weight * val_fde
         else:
             val_loss = teacher_forced_loss(model, val_set, val_att, train_cfg.eval_batch_windows, F, device)
         record = {"epoch": epoch + 1, "train_loss": train_loss, "val_loss": val_loss,
-                  "val_ade": val_ade, "val_fde": val_fde, "seconds": time.perf_counter() - t0}
+                  "val_ade": val_ade, "val_fde": val_fde, "val_col": val_col, "seconds": time.perf_counter() - t0}
         if not all(math.isfinite(record[k]) for k in ("train_loss", "val_loss")):
             raise TrainingDivergedError(f"non-finite loss at epoch {epoch + 1}: {record}; last good checkpoint "
                                         f"kept at {last_path if last_path.exists() else '(none yet)'}")
