@@ -1,9 +1,10 @@
 """Turn a sweep directory into the results tables (markdown + CSV) and comparison plots.
 
-Usage: ``python -m pipelines.report DIR [--out OUT] [--study-csv CSV]``.  Every ``metrics.json`` below DIR is
+Usage: ``python -m pipelines.report DIR [--out OUT] [--study-csv CSV] [--simulated-csv CSV]``.  Every ``metrics.json`` below DIR is
 one stage 2 run (:mod:`predictor.evaluation.report`; runs of the attention study also get its per-run CSV and
 paired differences, :mod:`predictor.evaluation.study`); every ``stage1_metrics.json`` is one stage 1 run
-(:mod:`attention_rl.report`). ``results.md`` holds every section that applies.
+(:mod:`attention_rl.report`); runs on simulated crowds make the simulated benchmark
+(:mod:`predictor.evaluation.simulated`). ``results.md`` holds every section that applies.
 """
 
 from __future__ import annotations
@@ -14,12 +15,15 @@ from pathlib import Path
 from attention_rl.report import Stage1ReportError, find_stage1_runs, make_stage1_report
 from pipelines.cli import run_command
 from predictor.evaluation.report import ReportError, read_records, stage2_sections
+from predictor.evaluation.simulated import simulated_sections
 from predictor.evaluation.study import study_sections
 
 
-def make_report(sweep_dir: Path, out_dir: Path | None = None, study_csv: Path | None = None) -> dict[str, Path]:
+def make_report(sweep_dir: Path, out_dir: Path | None = None, study_csv: Path | None = None,
+                simulated_csv: Path | None = None) -> dict[str, Path]:
     """Write results.md, results_*.csv and comparison plots (and, for runs of the attention study, its
-    per-run CSV at ``study_csv`` and the paired differences); returns the written paths."""
+    per-run CSV at ``study_csv`` and the paired differences; for runs on simulated crowds, the simulated
+    benchmark's per-run CSV at ``simulated_csv``); returns the written paths."""
     sweep_dir = Path(sweep_dir)
     out_dir = Path(out_dir) if out_dir else sweep_dir / "report"
     has_stage2 = any(sweep_dir.rglob("metrics.json"))
@@ -39,7 +43,9 @@ def make_report(sweep_dir: Path, out_dir: Path | None = None, study_csv: Path | 
         written.update(stage1_written)
     if has_stage2:
         sections += stage2_sections(sweep_dir, out_dir, written)
-        records = [record for _, record in read_records(sweep_dir)]
+        found = read_records(sweep_dir)
+        records = [record for _, record in found]
+        sections += simulated_sections(found, out_dir, simulated_csv, written)
         if any(record.get("study_cell") for record in records):
             try:
                 sections += study_sections(records, out_dir, study_csv, written)
@@ -57,8 +63,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=None, help="output directory (default DIR/report)")
     parser.add_argument("--study-csv", type=Path, default=None,
                         help="where the attention study's per-run CSV goes (default OUT/attention_study.csv)")
+    parser.add_argument("--simulated-csv", type=Path, default=None,
+                        help="where the simulated benchmark's per-run CSV goes (default OUT/simulated_benchmark.csv)")
     args = parser.parse_args(argv)
-    written = make_report(args.sweep_dir, args.out, args.study_csv)
+    written = make_report(args.sweep_dir, args.out, args.study_csv, args.simulated_csv)
     print(written["markdown"].read_text())
     for name, path in written.items():
         print(f"wrote {name}: {path}")

@@ -105,3 +105,37 @@ def test_recipes_are_separate_columns_and_the_neighbour_table_reads_alone_and_co
     assert truth.col_pred == pytest.approx(0.01)
     text = make_report(tmp_path)["markdown"].read_text()
     assert "ADE predicted alone" in text and "0.450 / 0.500 / 2.0" in text
+
+
+def _sim_run(root: Path, solver: str | None, fusion: str, seed: int, ade: float, alone: float,
+             collision_weight: float = 0.0) -> None:
+    run = root / f"{solver}_{fusion}_{seed}_{collision_weight}"
+    run.mkdir(parents=True)
+    synthetic = {"solver": solver} if solver else {}  # no solver key: a run made before it existed (ORCA)
+    record = {"fold": "eth", "model": "social_lstm", "fusion": fusion, "seed": seed, "recipe": "improved",
+              "data": "synthetic", "ade": ade, "fde": 2 * ade, "ade_alone": alone, "fde_alone": 2 * alone,
+              "col_pred": 0.01, "n_windows": 5, "n_trajectories": 20, "per_file": {},
+              "scorer": "default+nearest5" if fusion != "none" else None,
+              "config": {"data": {"synthetic": synthetic}, "train": {"collision_weight": collision_weight}},
+              "baselines": {"constant_velocity": {"ade": 0.3, "fde": 0.6, "per_file": {}}}}
+    (run / "metrics.json").write_text(json.dumps(record))
+
+
+def test_simulated_benchmark_rows_and_gain_over_alone(tmp_path: Path) -> None:
+    for seed in (0, 1, 2):
+        _sim_run(tmp_path, None, "embed", seed, 0.16 + 0.01 * seed, 0.20)
+        _sim_run(tmp_path, "social_force", "none", seed, 0.25, 0.26)
+    _sim_run(tmp_path, "social_force", "embed", 0, 0.2, 0.3, collision_weight=5.0)
+    write_run(tmp_path, "eth", "social_lstm", "embed", 0, 0.5)  # a run on recorded people: not in the benchmark
+    written = make_report(tmp_path, simulated_csv=tmp_path / "out" / "simulated_benchmark.csv")
+    rows = pd.read_csv(written["simulated"])
+    assert list(rows.columns[:12]) == ["dataset", "recipe", "fusion", "scorer", "seed", "ade", "fde", "ade_alone",
+                                       "fde_alone", "col_pred", "cv_ade", "cv_fde"]
+    assert len(rows) == 7 and set(rows.dataset) == {"orca", "social_force"}
+    assert set(rows.variant) == {"base", "collision 5"}
+    gains = pd.read_csv(written["simulated_gains"])
+    orca = gains[(gains.dataset == "orca") & (gains.fusion == "embed")].iloc[0]
+    assert orca.seeds == 3 and orca.scorer == "default+nearest5"
+    assert orca.gain_pct == pytest.approx(100 * (1 - 0.17 / 0.20))
+    assert orca.min_gain_pct == pytest.approx(100 * (1 - 0.18 / 0.20))
+    assert "Simulated benchmark (7 runs" in written["markdown"].read_text()

@@ -1,6 +1,7 @@
 """predictor.data.synthetic: an ETH/UCY-shaped folder that the folds load unchanged."""
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -76,3 +77,49 @@ def test_synthetic_with_orca_keeps_humans_apart(tmp_path):
     same = (frame[:, None] == frame[None]) & ~np.eye(len(df), dtype=bool)
     gaps = np.linalg.norm(xy[:, None] - xy[None], axis=-1)[same]
     assert gaps.min() > 2 * cfg.human_radius - 0.05  # ORCA avoids collisions (small sampling slack)
+
+
+def test_social_force_crowds_avoid_each_other_and_leave_logging_alone(tmp_path, monkeypatch):
+    """pysocialforce's humans swerve (straight lines would pass through each other), reach their goals, and its
+    import neither changes the root logger nor writes its file.log where we run."""
+    pytest.importorskip("pysocialforce")
+    import logging
+
+    monkeypatch.chdir(tmp_path)
+    root_logger = logging.getLogger()
+    level, handlers = root_logger.level, list(root_logger.handlers)
+    cfg = SyntheticConfig(solver="social_force", scenes_per_file=2, humans_per_scene=6, val_scenes=1,
+                          max_scene_time=24.0, goal_tolerance=0.6, scenarios=("circle_crossing",))
+    root = make_synthetic_dataset(tmp_path / "sf", cfg)
+    assert root_logger.level == level and root_logger.handlers == handlers
+    assert not (tmp_path / "file.log").exists()
+    assert json.loads((root / "synthetic.json").read_text())["solver"] == "social_force"
+    df = read_trajectory_file(root / "all_data" / "biwi_eth.txt")
+    xy, frame = df[["x", "y"]].to_numpy(), df["frame"].to_numpy()
+    same = (frame[:, None] == frame[None]) & ~np.eye(len(df), dtype=bool)
+    gaps = np.linalg.norm(xy[:, None] - xy[None], axis=-1)[same]
+    assert gaps.min() > 0.2  # the circle crossing's humans all meet near the centre, yet nobody overlaps
+    # circle crossing: everyone starts 6 m out and walks through the centre; with no avoidance the paths are
+    # straight, here they bend: the largest distance of a track from its start-goal chord is well above 0
+    bends = []
+    for _, track in df.groupby("ped"):
+        p = track[["x", "y"]].to_numpy()
+        chord = (p[-1] - p[0]) / np.linalg.norm(p[-1] - p[0])
+        offsets = (p - p[0]) @ np.array([-chord[1], chord[0]])
+        bends.append(np.abs(offsets).max())
+    assert max(bends) > 0.3
+    # each human walks at about its preferred speed (0.8 - 1.2 m/s) and leaves the scene at its goal
+    speeds = [np.linalg.norm(np.diff(t[["x", "y"]].to_numpy(), axis=0), axis=1).mean() / 0.4
+              for _, t in df.groupby("ped")]
+    assert 0.5 < np.median(speeds) < 1.25
+    assert df.groupby("ped").size().max() < cfg.max_scene_time / cfg.frame_dt
+
+
+def test_social_force_config_and_velocity_fn_errors(tmp_path):
+    with pytest.raises(ValueError, match="synthetic.goal_tolerance"):
+        SyntheticConfig(solver="social_force", goal_tolerance=0.3)
+    with pytest.raises(ValueError, match="synthetic.solver"):
+        SyntheticConfig(solver="rvo2")
+    with pytest.raises(ValueError, match="velocity_fn"):
+        make_synthetic_dataset(tmp_path / "x", SyntheticConfig(solver="social_force", goal_tolerance=0.6),
+                               velocity_fn=straight)

@@ -1,4 +1,4 @@
-"""``data=synthetic``: an ETH/UCY-shaped data folder simulated with ORCA humans.
+"""``data=synthetic``: an ETH/UCY-shaped data folder simulated with ORCA (or social-force) humans.
 
 Each recording stem of ETH/UCY (biwi_eth, ..., crowds_zara03) becomes one file of several
 circle-crossing / square-crossing scenes, sampled every ``frame_dt`` = 0.4 s with frame ids
@@ -27,6 +27,7 @@ from predictor.data.eth_ucy import RECORDINGS
 # (positions, velocities, preferred velocities (B,N,2), radii, max speeds (B,N), active (B,N)) -> (B,N,2)
 VelocityFn = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 SCENARIOS = ("circle_crossing", "square_crossing")
+SOLVERS = ("orca", "social_force")  # how the humans avoid each other: crowdenv's ORCA | pysocialforce's forces
 MANIFEST = "synthetic.json"
 
 
@@ -35,6 +36,7 @@ class SyntheticConfig:
     """How the synthetic recordings are simulated (the schema of conf/data/synthetic.yaml's ``synthetic``)."""
 
     scenarios: tuple[str, ...] = SCENARIOS  # scene b of a file uses scenarios[b % len]
+    solver: str = "orca"  # orca (crowdenv's ORCA) | social_force (predictor.data.social_force)
     scenes_per_file: int = 8
     humans_per_scene: int = 6
     circle_radius: float = 6.0  # start on this circle, goal opposite (CrowdNav circle crossing)
@@ -66,6 +68,11 @@ class SyntheticConfig:
         if self.scenes_per_file < 2 or not (1 <= self.val_scenes < self.scenes_per_file):
             raise ValueError(f"synthetic.val_scenes={self.val_scenes} must be in [1, scenes_per_file="
                              f"{self.scenes_per_file}) so train/ and val/ both get scenes")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"synthetic.solver={self.solver!r} must be one of {list(SOLVERS)}")
+        if self.solver == "social_force" and not self.goal_tolerance > 0.5:
+            raise ValueError(f"synthetic.goal_tolerance={self.goal_tolerance} must be > 0.5 with solver=social_force "
+                             f"(its humans stop 0.5 m before their goal and would never leave)")
         if self.humans_per_scene < 1:
             raise ValueError(f"synthetic.humans_per_scene={self.humans_per_scene} must be >= 1")
 
@@ -112,9 +119,11 @@ def _sample_scene(rng: np.random.Generator, scenario: str,
 
 
 def simulate_file(rng: np.random.Generator, cfg: SyntheticConfig,
-                  velocity_fn: VelocityFn) -> tuple[np.ndarray, int]:
+                  velocity_fn: VelocityFn | None) -> tuple[np.ndarray, int]:
     """Rows (frame, ped, x, y) of one recording and the frame-id span of one scene; all its scenes
-    are simulated at once (batched over scenes)."""
+    are simulated at once (batched over scenes). ``velocity_fn`` (ORCA's, or a test's) turns the preferred
+    velocities into new ones; with ``cfg.solver == "social_force"`` it is None and the package's forces move
+    the humans."""
     b_count, n = cfg.scenes_per_file, cfg.humans_per_scene
     scenes = [_sample_scene(rng, cfg.scenarios[b % len(cfg.scenarios)], cfg) for b in range(b_count)]
     pos = np.stack([s[0] for s in scenes])
@@ -123,14 +132,22 @@ def simulate_file(rng: np.random.Generator, cfg: SyntheticConfig,
     radii = np.full((b_count, n), cfg.human_radius)
     v_pref = cfg.v_pref * rng.uniform(1 - cfg.v_pref_jitter, 1 + cfg.v_pref_jitter, (b_count, n))
     active = np.ones((b_count, n), dtype=bool)
+    forces = None
+    if velocity_fn is None:
+        from predictor.data.social_force import SocialForceCrowds  # noqa: PLC0415 - its package is imported lazily
+
+        forces = SocialForceCrowds(pos, goals, v_pref, cfg.sim_dt, cfg.human_radius)
     n_samples = int(math.floor(cfg.max_scene_time / cfg.frame_dt)) + 1
     scene_frames = (n_samples + cfg.gap_frames) * cfg.frame_step
     ped_ids = np.arange(b_count * n).reshape(b_count, n) + 1
     frame_of_scene = np.arange(b_count)[:, None] * scene_frames
     rows = []
-    for k in range(n_samples):  # loop over time only; humans and scenes are vectorised
+    for k in range(n_samples):  # loop over time only; humans (and, for ORCA, scenes) are vectorised
         if k:
             for _ in range(cfg.substeps):
+                if forces is not None:
+                    pos, vel = forces.step(pos, vel, active)
+                    continue
                 to_goal = goals - pos
                 dist = np.linalg.norm(to_goal, axis=-1)
                 speed = np.minimum(v_pref, dist / cfg.sim_dt)
@@ -162,7 +179,9 @@ def make_synthetic_dataset(out_dir: str | Path, config: SyntheticConfig | None =
     """
     cfg = config or SyntheticConfig()
     out = Path(out_dir)
-    solver = "orca" if velocity_fn is None else getattr(velocity_fn, "__name__", "custom")
+    if velocity_fn is not None and cfg.solver != "orca":
+        raise ValueError(f"velocity_fn replaces ORCA's velocities; synthetic.solver={cfg.solver!r} has none")
+    solver = cfg.solver if velocity_fn is None else getattr(velocity_fn, "__name__", "custom")
     manifest = {"config": asdict(cfg), "solver": solver, "stems": list(RECORDINGS)}
     manifest["config"]["scenarios"] = list(cfg.scenarios)
     manifest_path = out / MANIFEST
@@ -175,7 +194,7 @@ def make_synthetic_dataset(out_dir: str | Path, config: SyntheticConfig | None =
     if out.is_dir() and any(out.iterdir()) and not manifest_path.is_file():
         raise FileExistsError(f"{out} holds files the synthetic generator did not write (no {MANIFEST}); "
                               f"refusing to overwrite it: point data.root at an empty or generated folder")
-    step_fn = velocity_fn or orca_step_function(cfg.sim_dt)
+    step_fn = velocity_fn or (orca_step_function(cfg.sim_dt) if cfg.solver == "orca" else None)
     # Written into a private folder, then moved into place in one rename: parallel sweep jobs that
     # generate the same dataset at once never read a half-written file.
     staging = out.parent / f".{out.name}.staging-{os.getpid()}"
