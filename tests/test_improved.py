@@ -26,11 +26,11 @@ IMPROVED = dict(frame="local", cv_residual=True, reflect_average=True, still_spe
 REPO = Path(__file__).resolve().parents[1]
 
 
-def improved_model(fusion: str, seed: int = 0, trained_like: bool = True) -> SocialLSTM:
+def improved_model(fusion: str, seed: int = 0, trained_like: bool = True, **options) -> SocialLSTM:
     """An improved model; ``trained_like`` gives its residual rows random weights (an untrained one
     predicts exactly CV, which would make equivariance trivially true)."""
     torch.manual_seed(seed)
-    model = SocialLSTM(ModelConfig(fusion=fusion, **IMPROVED)).eval()
+    model = SocialLSTM(ModelConfig(fusion=fusion, **{**IMPROVED, **options})).eval()
     if trained_like:
         with torch.no_grad():
             model.output.weight.normal_(0.0, 0.1)
@@ -80,6 +80,45 @@ def test_whole_rollout_is_equivariant_on_real_windows(fusion, real_batch, scorer
         got = rollout(model, pos @ A.T + b, real_batch.pairs, use, 8, 12, 0.4).predictions
         err = (got - (ref @ A.T + b)).abs().max().item()
         assert err < 1e-5, (name, err)
+
+
+def test_rollout_with_social_motion_is_equivariant_and_untrained_is_cv(real_batch):
+    """``social_motion`` (each neighbour's offset and relative step in the target's frame) keeps the rollout
+    equivariant, and an untrained model with it still predicts exactly CV."""
+    model = improved_model("none", seed=3, social_motion=True).double()
+    pos = real_batch.positions.double()
+    ref = rollout(model, pos, real_batch.pairs, None, 8, 12, 0.4).predictions
+    for name, (A, shift) in TRANSFORMS.items():
+        b = torch.tensor(shift, dtype=torch.float64)
+        got = rollout(model, pos @ A.T + b, real_batch.pairs, None, 8, 12, 0.4).predictions
+        assert (got - (ref @ A.T + b)).abs().max().item() < 1e-5, name
+    fresh = improved_model("none", trained_like=False, social_motion=True).double()
+    plain = improved_model("none", trained_like=False).double()
+    obs = pos[:, :8]
+    np.testing.assert_allclose(rollout(fresh, obs, real_batch.pairs, None, 8, 12, 0.4).predictions.numpy(),
+                               rollout(plain, obs, real_batch.pairs, None, 8, 12, 0.4).predictions.numpy(),
+                               rtol=0, atol=1e-9)
+
+
+def test_social_motion_carries_a_neighbours_path_and_its_gradient():
+    """With social_motion, moving one neighbour's observed path changes a target's prediction even inside
+    one grid cell, and the collision term's gradient reaches the motion layers."""
+    ws = synthetic_windows([3, 4, 2], seed=4)
+    b = make_batch(ws, np.arange(len(ws)))
+    model = improved_model("none", seed=1, social_motion=True).double().train()
+    pos = b.positions.double()
+    loss, _ = rollout_loss(model, pos, b.pairs, None, 8, 12, 0.4, collision_weight=1.0, collision_distance=5.0)
+    loss.backward()
+    assert model.motion_input.weight.grad.abs().sum() > 0
+    model.eval()
+    moved = pos.clone()
+    moved[1, :8] += torch.tensor([0.05, 0.0], dtype=torch.float64)  # 5 cm: the same grid cell
+    with torch.no_grad():
+        a = rollout(model, pos, b.pairs, None, 8, 12, 0.4).predictions[0]
+        c = rollout(model, moved, b.pairs, None, 8, 12, 0.4).predictions[0]
+    assert (a - c).abs().max().item() > 1e-6
+    with pytest.raises(ValueError, match="social_motion=true needs predictor.frame=local"):
+        ModelConfig(social_motion=True)
 
 
 def test_rollout_with_attention_on_the_nearest_neighbours_is_equivariant(real_batch):

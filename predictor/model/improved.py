@@ -177,13 +177,20 @@ def _frames(model: SocialLSTM, velocities: Tensor, headings: Tensor) -> Tensor:
 
 def _step(model: SocialLSTM, d: Tensor, pos: Tensor, frames: Tensor, state: tuple[Tensor, Tensor],
           pairs: PairIndex, attention: Tensor | None) -> tuple[Tensor, tuple[Tensor, Tensor]]:
-    """One LSTM step with the displacement and the social grid in each target's frame."""
+    """One LSTM step with the displacement and the social grid in each target's frame (and, with
+    ``social_motion``, each neighbour's exact offset and relative displacement in that frame, with gradient:
+    a prediction that walks into a neighbour is seen, and a loss on it reaches the neighbour's path)."""
+    frames_i = frames.index_select(0, pairs.i)
+    motion = None
+    with torch.set_grad_enabled(torch.is_grad_enabled() and model.config.social_motion):
+        offsets = to_local(pos.index_select(0, pairs.j) - pos.index_select(0, pairs.i), frames_i)
+    if model.config.social_motion:
+        motion = torch.cat((offsets, to_local(d.index_select(0, pairs.j) - d.index_select(0, pairs.i), frames_i)), -1)
     with torch.no_grad():  # cell indices are integers: no gradient (autograd would carry zeros through E pairs)
-        offsets = to_local(pos.index_select(0, pairs.j) - pos.index_select(0, pairs.i), frames.index_select(0, pairs.i))
         # snap to GRID_SNAP metres before the floor: a neighbour exactly on a cell border (walking exactly in line
         # with the target, common in interpolated annotations) would otherwise change cell under a rotation
-        cells = grid_cells_from_offsets(torch.round(offsets / GRID_SNAP) * GRID_SNAP, pairs, model.config)
-    return model.step(to_local(d, frames), pos, state, pairs, attention, cells)
+        cells = grid_cells_from_offsets(torch.round(offsets.detach() / GRID_SNAP) * GRID_SNAP, pairs, model.config)
+    return model.step(to_local(d, frames), pos, state, pairs, attention, cells, motion)
 
 
 @dataclass

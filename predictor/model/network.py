@@ -88,6 +88,8 @@ class ModelConfig(PlainDict):
     modes: int = 0  # hypotheses of the multimodal head (predictor.model.modes; 0 = none, the samples are Gaussian)
     mode_steps: int = 12  # steps the head predicts (the windows' pred_len)
     mode_hidden: int = 128  # the head's hidden layer
+    social_motion: bool = False  # each neighbour in the grid also gives its exact offset and relative displacement in
+    #                              the target's frame (TrajNet++'s directional pooling; needs frame=local)
     mode_scale: bool = False  # the head also reads the log observed speed and scales its residuals by a learned
     #                           factor per trajectory (predictor.model.modes: how a standing walker's collapse)
 
@@ -96,7 +98,7 @@ class ModelConfig(PlainDict):
             raise ValueError(f"predictor.fusion must be one of {FUSIONS}, got {self.fusion!r}")
         if self.frame not in FRAMES:
             raise ValueError(f"predictor.frame must be one of {FRAMES}, got {self.frame!r}")
-        for name in ("cv_residual", "reflect_average", "mode_scale"):
+        for name in ("cv_residual", "reflect_average", "mode_scale", "social_motion"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"predictor.{name} must be true or false, got {getattr(self, name)!r}")
         if isinstance(self.still_speed, bool) or not isinstance(self.still_speed, (int, float)) \
@@ -118,6 +120,8 @@ class ModelConfig(PlainDict):
         if self.modes == 1 or (self.modes and self.frame != "local"):
             raise ValueError(f"predictor.modes must be 0 or >= 2 and needs predictor.frame=local (the `improved` "
                              f"recipe), got modes={self.modes}, frame={self.frame!r}")
+        if self.social_motion and self.frame != "local":
+            raise ValueError("predictor.social_motion=true needs predictor.frame=local (the `improved` recipe)")
         if self.reflect_average and self.frame != "local":
             raise ValueError("predictor.reflect_average=true needs predictor.frame=local")
         for name in ("embedding_dim", "hidden_dim", "grid_size"):
@@ -331,6 +335,10 @@ class SocialLSTM(nn.Module):
             self.attention_input = nn.Linear(1, E)
             self.attention_embedding = nn.Linear(G2 * E, E)
             n_parts = 3
+        if config.social_motion:  # (offset x, y, relative displacement x, y) of each neighbour -> E, pooled
+            self.motion_input = nn.Linear(4, E)
+            self.motion_embedding = nn.Linear(G2 * E, E)
+            n_parts += 1
         self.dropout = nn.Dropout(config.dropout)
         self.cell = nn.LSTMCell(n_parts * E, H)
         self.output = nn.Linear(H, 5)
@@ -367,16 +375,20 @@ class SocialLSTM(nn.Module):
         pairs: PairIndex,
         attention: Tensor | None = None,
         cells: tuple[Tensor, Tensor] | None = None,
+        motion: Tensor | None = None,
     ) -> tuple[Tensor, tuple[Tensor, Tensor]]:
         """One frame: displacement (N, 2) into this frame, positions (N, 2) at this frame,
         attention (E,) weights a_ij of this frame (required unless fusion is 'none'),
-        cells = precomputed :func:`grid_cells` of ``positions``. Returns raw output (N, 5), new state.
+        cells = precomputed :func:`grid_cells` of ``positions``, motion (E, 4) each pair's offset and relative
+        displacement in the target's frame (required with ``social_motion``). Returns raw output (N, 5), new state.
         """
         cfg = self.config
         h, c = state
         N = positions.shape[0]
         if cfg.uses_attention and attention is None:
             raise ValueError(f"predictor.fusion={cfg.fusion!r} needs attention weights")
+        if cfg.social_motion and motion is None:
+            raise ValueError("predictor.social_motion=true needs each pair's motion (offset, relative displacement)")
         inside, index = cells if cells is not None else grid_cells(positions, pairs, cfg)
         sel = torch.nonzero(inside).squeeze(-1)
         # index_select, not t[sel]: the same gather, several times faster on these 1-D row indices
@@ -393,6 +405,9 @@ class SocialLSTM(nn.Module):
         if cfg.fusion == "embed":
             a = torch.relu(self.attention_input(attention.index_select(0, sel).unsqueeze(-1)))  # type: ignore[union-attr]
             parts.append(self.dropout(torch.relu(self.attention_embedding(pool(a, idx, N, cfg)))))
+        if cfg.social_motion:
+            m = torch.relu(self.motion_input(motion.index_select(0, sel)))  # type: ignore[union-attr]
+            parts.append(self.dropout(torch.relu(self.motion_embedding(pool(m, idx, N, cfg)))))
         h, c = self.cell(torch.cat(parts, dim=-1), (h, c))
         return self.output(h), (h, c)
 
