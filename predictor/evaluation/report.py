@@ -16,6 +16,7 @@ from typing import Any
 
 import pandas as pd
 
+from predictor.evaluation.simulated import simulated_dataset
 from predictor.evaluation.study import scorer_label
 
 FOLD_ORDER = ["eth", "hotel", "univ", "zara1", "zara2"]
@@ -46,6 +47,31 @@ MODEL_ORDER = [
 ]
 GROUND_TRUTH = "Ground truth"  # only its Col-I: how often the recorded people come within 0.2 m
 REQUIRED_KEYS = ("fold", "model", "seed", "ade", "fde", "per_file")
+
+
+def fold_key(record: dict[str, Any]) -> str:
+    """A run's test set: its fold on recorded people, ``<fold>@<solver>`` on simulated crowds (ORCA's ETH file is
+    not ETH, nor the social-force one's), so the tables never pool the two."""
+    dataset = simulated_dataset(record)
+    return record["fold"] if dataset is None else f"{record['fold']}@{dataset}"
+
+
+def fold_label(key: str) -> str:
+    """``ETH`` for a real fold, ``ETH (orca)`` for a simulated one."""
+    fold, _, dataset = key.partition("@")
+    label = FOLD_LABELS.get(fold, fold.upper())
+    return f"{label} ({dataset})" if dataset else label
+
+
+def ordered_fold_keys(keys: Any) -> list[str]:
+    """The fold keys of ``keys`` that name one of the five folds, in the folds' order (then by dataset)."""
+    present = {k for k in keys if isinstance(k, str) and k.partition("@")[0] in FOLD_ORDER}
+    return sorted(present, key=lambda k: (FOLD_ORDER.index(k.partition("@")[0]), k.partition("@")[2]))
+
+
+def _one_dataset(keys: list[str]) -> bool:
+    """Whether the fold keys are all of one kind (recorded people, or one simulator): only then is AVG a mean."""
+    return len({k.partition("@")[2] for k in keys}) <= 1
 
 
 class ReportError(ValueError):
@@ -104,10 +130,10 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
     records = read_records(sweep_dir)
     for _, record in records:
         if record["model"] in ("constant_velocity", "linear"):
-            dedicated_baselines.add((record["fold"], record["model"]))
+            dedicated_baselines.add((fold_key(record), record["model"]))
 
     def add(record: dict[str, Any], label: str, source: Path) -> None:
-        base = {"fold": record["fold"], "model": label, "seed": record["seed"], "source": str(source)}
+        base = {"fold": fold_key(record), "model": label, "seed": record["seed"], "source": str(source)}
         rows.append(
             base
             | {
@@ -145,17 +171,17 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
         add(record, model_label(record["model"], record.get("fusion"), record.get("recipe"), scorer_label(record),
                                 record.get("modes")), path)
         for name, baseline in (record.get("baselines") or {}).items():
-            key = (record["fold"], name)
+            key = (fold_key(record), name)
             # Deterministic baselines are identical across seeds and variants: count them once per fold.
             if key in dedicated_baselines or key in seen_embedded:
                 continue
             seen_embedded.add(key)
             # a baseline predicts each pedestrian on its own: alone = with the others
             add({"ade_alone": baseline.get("ade"), "fde_alone": baseline.get("fde")} | baseline
-                | {"fold": record["fold"], "model": name, "seed": 0}, model_label(name, None), path)
-        if record.get("col_gt") is not None and (record["fold"], GROUND_TRUTH) not in seen_embedded:
-            seen_embedded.add((record["fold"], GROUND_TRUTH))
-            rows.append({"fold": record["fold"], "model": GROUND_TRUTH, "seed": 0, "source": str(path),
+                | {"fold": fold_key(record), "model": name, "seed": 0}, model_label(name, None), path)
+        if record.get("col_gt") is not None and (fold_key(record), GROUND_TRUTH) not in seen_embedded:
+            seen_embedded.add((fold_key(record), GROUND_TRUTH))
+            rows.append({"fold": fold_key(record), "model": GROUND_TRUTH, "seed": 0, "source": str(path),
                          "file": None, "col_pred": record["col_gt"]})
     return pd.DataFrame(rows)
 
@@ -169,13 +195,14 @@ def fold_means(runs: pd.DataFrame, keys: tuple[str, ...]) -> pd.DataFrame:
     with every fold)."""
     folds = runs[runs["file"].isna()] if "file" in runs else runs
     records = []
-    for fold in [f for f in FOLD_ORDER if f in set(folds["fold"])]:
+    keys_present = ordered_fold_keys(set(folds["fold"]))
+    for fold in keys_present:
         for model, part in folds[folds["fold"] == fold].groupby("model", sort=False):
-            records.append({"scene": FOLD_LABELS[fold], "model": model,
+            records.append({"scene": fold_label(fold), "model": model,
                             **{key: pd.to_numeric(part.get(key), errors="coerce").mean() for key in keys},
                             "n_seeds": len(part)})
     table = pd.DataFrame(records)
-    if table.empty:
+    if table.empty or not _one_dataset(keys_present):
         return table
     n = table["scene"].nunique()
     averages = [{"scene": "AVG", "model": model, **part[list(keys)].mean(skipna=False).to_dict(),
@@ -236,12 +263,12 @@ def collect_per_type(sweep_dir: Path) -> pd.DataFrame:
         label = model_label(record["model"], record.get("fusion"), record.get("recipe"), scorer_label(record),
                             record.get("modes"))
         for category, entry in (record.get("per_type") or {}).items():
-            base = {"fold": record["fold"], "category": category, "source": str(path)}
+            base = {"fold": fold_key(record), "category": category, "source": str(path)}
             rows.append(base | {"model": label, "seed": record["seed"]} | {k: entry.get(k) for k in PER_TYPE_KEYS})
             for name, figures in (entry.get("baselines") or {}).items():
-                if (record["fold"], name, category) in seen:
+                if (fold_key(record), name, category) in seen:
                     continue
-                seen.add((record["fold"], name, category))
+                seen.add((fold_key(record), name, category))
                 rows.append(base | {"model": model_label(name, None), "seed": 0}
                             | {k: figures.get(k) for k in PER_TYPE_KEYS}
                             | {"ade_alone": figures.get("ade"), "fde_alone": figures.get("fde")})
@@ -301,7 +328,7 @@ def summarise(runs: pd.DataFrame, metric_pair: tuple[str, str] = ("ade", "fde"))
     models = [m for m in MODEL_ORDER if m in present] + sorted(present - set(MODEL_ORDER))
     tables: dict[str, pd.DataFrame] = {}
 
-    def build(row_specs: list[tuple[str, str, str | None]]) -> pd.DataFrame:
+    def build(row_specs: list[tuple[str, str, str | None]], average: bool = True) -> pd.DataFrame:
         records = []
         for label, fold, stem in row_specs:
             sel = runs[(runs["fold"] == fold) & (runs["file"].isna() if stem is None else runs["file"] == stem)]
@@ -316,7 +343,7 @@ def summarise(runs: pd.DataFrame, metric_pair: tuple[str, str] = ("ade", "fde"))
                      "fde_mean": fde_mean, "fde_std": fde_std, "n_seeds": n}
                 )
         table = pd.DataFrame(records)
-        if table.empty:
+        if table.empty or not average:
             return table
         # Average over scenes of the per-scene means (the literature's AVG column); a model missing a
         # scene gets no average rather than a misleading one.
@@ -335,8 +362,8 @@ def summarise(runs: pd.DataFrame, metric_pair: tuple[str, str] = ("ade", "fde"))
                 )
         return table
 
-    folds_present = [f for f in FOLD_ORDER if f in set(runs["fold"])]
-    tables["folds"] = build([(FOLD_LABELS[f], f, None) for f in folds_present])
+    folds_present = ordered_fold_keys(set(runs["fold"]))
+    tables["folds"] = build([(fold_label(f), f, None) for f in folds_present], average=_one_dataset(folds_present))
     paper_rows = [spec for spec in PAPER_ROWS if spec[1] in folds_present]
     tables["paper_rows"] = build(paper_rows)
     return tables
@@ -433,7 +460,7 @@ def stage2_sections(sweep_dir: Path, out_dir: Path, written: dict[str, Path]) ->
         for name, title in (("folds", "Five leave-one-scene-out folds"),
                             ("paper_rows", "The paper's six-row layout (UNIV1 = students001, UNIV3 = students003)")):
             table = tables[name]
-            if table.dropna(subset=["ade_mean"]).empty:
+            if table.empty or table.dropna(subset=["ade_mean"]).empty:  # no fold of recorded people (paper rows)
                 continue
             csv_path = out_dir / f"results_{name}{suffix}.csv"
             table.to_csv(csv_path, index=False)
