@@ -12,6 +12,7 @@ carrying code is refused)::
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import subprocess
@@ -87,7 +88,19 @@ def export_scorer(value_network: ValueNetwork | AttentionScorer, path: str | os.
         "state_dict": {k: v.detach().cpu().clone() for k, v in scorer.state_dict().items()},
         "provenance": prov,
     }
+    payload["weights_sha256"] = weights_digest(payload["state_dict"])
     atomic_torch_save(payload, path)
+
+
+def weights_digest(state_dict: Mapping[str, torch.Tensor]) -> str:
+    """SHA-256 of a state dict's names, dtypes, shapes and bytes. A scorer file carries it since a flipped byte
+    in the zip's directory was seen to load another record's bytes as a weight, silently."""
+    digest = hashlib.sha256()
+    for name in sorted(state_dict):
+        tensor = state_dict[name].detach().cpu().contiguous()
+        digest.update(f"{name}|{tensor.dtype}|{tuple(tensor.shape)}|".encode())
+        digest.update(tensor.numpy().tobytes() if tensor.dtype != torch.bfloat16 else tensor.float().numpy().tobytes())
+    return digest.hexdigest()
 
 
 def _check_spec(file_spec: dict, expected: FeatureSpec) -> None:
@@ -213,6 +226,15 @@ def load_scorer(path: str | os.PathLike, expected_spec: FeatureSpec | None = Non
         raise ScorerFormatError(f"{path}: {exc}") from None
     except (ValueError, TypeError) as exc:
         raise ScorerFormatError(f"{path}: bad feature_spec: {exc}") from exc
+    recorded = payload.get("weights_sha256")  # absent from files exported before it was added
+    if recorded is not None:
+        try:
+            intact = isinstance(payload["state_dict"], dict) and weights_digest(payload["state_dict"]) == recorded
+        except (AttributeError, TypeError, RuntimeError):
+            intact = False
+        if not intact:
+            raise ScorerFormatError(f"{path}: its weights do not match the checksum it was written with "
+                                    f"(weights_sha256): a damaged file")
     net = payload["network"]
     try:
         scorer = AttentionScorer(spec, net["mlp1_dims"], net["mlp2_dims"], net["attention_dims"])

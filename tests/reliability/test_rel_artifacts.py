@@ -96,6 +96,27 @@ def test_truncated_or_flipped_scorer_is_refused_or_identical(scorer_file, scratc
                                         path, scratch("scorer.pt"), net.scorer.state_dict(), cut, flip)
 
 
+def test_every_byte_of_the_scorer_zip_directory_flipped_is_refused_or_identical(scorer_file, tmp_path):
+    """Each byte of the zip's central directory and end record (the last 2 KB) flipped in turn: refused, or the
+    very same weights (a flip there once made torch read another record's bytes as a weight, silently; the
+    file's weights_sha256 now catches it)."""
+    path, net = scorer_file
+    raw = path.read_bytes()
+    expected = net.scorer.state_dict()
+    bad = tmp_path / "flipped.pt"
+    for i in range(max(0, len(raw) - 2048), len(raw)):
+        flipped = bytearray(raw)
+        flipped[i] ^= 0xFF
+        bad.write_bytes(bytes(flipped))
+        try:
+            loaded = load_scorer(bad).scorer.state_dict()
+        except ScorerFormatError as refused:
+            assert str(bad) in str(refused)
+        else:
+            for key, value in expected.items():
+                assert torch.equal(loaded[key], value), (i, key)
+
+
 def test_scorer_with_another_format_version(scorer_file, tmp_path):
     path, _ = scorer_file
     payload = torch.load(path, weights_only=True)
