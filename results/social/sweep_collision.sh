@@ -8,5 +8,5 @@ OUT=$(cd "$(dirname "$0")" && pwd)/runs/collision
 cd "$WT"
 OMP_NUM_THREADS=1 python -m pipelines.stage2_predict -m seed=0 predictor.fusion=embed modes.k=0 \
   data.fold=zara1,hotel train.collision_weight=0,1,5,20 \
-  train.num_threads=1 train.progress_bar=false eval.plots=false resume=true hydra.launcher.n_jobs=2 \
+  train.num_threads=1 train.progress_bar=false eval.plots=false resume=true hydra.launcher.n_jobs=${JOBS:-2} \
   hydra.sweep.dir=$OUT 'hydra.sweep.subdir=${data.fold}_w${train.collision_weight}_seed${seed}'

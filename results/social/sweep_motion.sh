@@ -8,6 +8,6 @@ WT=${1:?worktree}
 OUT=$(cd "$(dirname "$0")" && pwd)/runs/motion
 cd "$WT"
 OMP_NUM_THREADS=1 python -m pipelines.stage2_predict -m seed=0 predictor.fusion=embed modes.k=0 \
-  predictor.social_motion=true data.fold=zara1,hotel train.collision_weight=0,1,5 \
-  train.num_threads=1 train.progress_bar=false eval.plots=false resume=true hydra.launcher.n_jobs=2 \
+  predictor.social_motion=true data.fold=zara1,hotel train.collision_weight=0,1 \
+  train.num_threads=1 train.progress_bar=false eval.plots=false resume=true hydra.launcher.n_jobs=${JOBS:-2} \
   hydra.sweep.dir=$OUT 'hydra.sweep.subdir=${data.fold}_w${train.collision_weight}_seed${seed}'
