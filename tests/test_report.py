@@ -116,7 +116,8 @@ def _sim_run(root: Path, solver: str | None, fusion: str, seed: int, ade: float,
               "data": "synthetic", "ade": ade, "fde": 2 * ade, "ade_alone": alone, "fde_alone": 2 * alone,
               "col_pred": 0.01, "n_windows": 5, "n_trajectories": 20, "per_file": {},
               "scorer": "default+nearest5" if fusion != "none" else None,
-              "config": {"data": {"synthetic": synthetic}, "train": {"collision_weight": collision_weight}},
+              "config": {"data": {"synthetic": synthetic}, "train": {"collision_weight": collision_weight},
+                         "predictor": {"social_motion": collision_weight > 0}},
               "baselines": {"constant_velocity": {"ade": 0.3, "fde": 0.6, "per_file": {}}}}
     (run / "metrics.json").write_text(json.dumps(record))
 
@@ -132,10 +133,13 @@ def test_simulated_benchmark_rows_and_gain_over_alone(tmp_path: Path) -> None:
     assert list(rows.columns[:12]) == ["dataset", "recipe", "fusion", "scorer", "seed", "ade", "fde", "ade_alone",
                                        "fde_alone", "col_pred", "cv_ade", "cv_fde"]
     assert len(rows) == 7 and set(rows.dataset) == {"orca", "social_force"}
-    assert set(rows.variant) == {"base", "collision 5"}
+    assert set(rows.variant) == {"base", "motion + collision 5"}
     gains = pd.read_csv(written["simulated_gains"])
     orca = gains[(gains.dataset == "orca") & (gains.fusion == "embed")].iloc[0]
     assert orca.seeds == 3 and orca.scorer == "default+nearest5"
     assert orca.gain_pct == pytest.approx(100 * (1 - 0.17 / 0.20))
     assert orca.min_gain_pct == pytest.approx(100 * (1 - 0.18 / 0.20))
-    assert "Simulated benchmark (7 runs" in written["markdown"].read_text()
+    text = written["markdown"].read_text()
+    assert "Simulated benchmark (7 runs" in text
+    assert "ETH (orca)" in text and "ETH (social_force)" in text  # the two simulators' test sets never pooled
+    assert "[improved, nearest-5, motion, collision 5]" in text

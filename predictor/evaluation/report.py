@@ -17,7 +17,7 @@ from typing import Any
 import pandas as pd
 
 from predictor.evaluation.simulated import simulated_dataset
-from predictor.evaluation.study import scorer_label
+from predictor.evaluation.study import scorer_label, variant_tags
 
 FOLD_ORDER = ["eth", "hotel", "univ", "zara1", "zara2"]
 FOLD_LABELS = {"eth": "ETH", "hotel": "HOTEL", "univ": "UNIV", "zara1": "ZARA1", "zara2": "ZARA2"}
@@ -79,10 +79,10 @@ class ReportError(ValueError):
 
 
 def model_label(model: str, fusion: str | None, recipe: str | None = None, scorer: str | None = None,
-                modes: dict[str, Any] | None = None) -> str:
-    """One display name per (model, fusion, recipe, scorer) so seeds of the same variant pool together; runs
-    without a recorded recipe are the paper's (they predate the recipes); ``scorer`` is
-    ``predictor.evaluation.study.scorer_label`` (``default`` is not shown)."""
+                modes: dict[str, Any] | None = None, variant: list[str] | None = None) -> str:
+    """One display name per (model, fusion, recipe, scorer, variant) so seeds of the same variant pool together;
+    runs without a recorded recipe are the paper's (they predate the recipes); ``scorer`` is
+    ``predictor.evaluation.study.scorer_label`` (``default`` is not shown), ``variant`` its ``variant_tags``."""
     if model == "constant_velocity":
         return "Constant velocity"
     if model == "sampled_constant_velocity":
@@ -101,6 +101,7 @@ def model_label(model: str, fusion: str | None, recipe: str | None = None, score
         extras = (["scaled"] if modes.get("scale") else []) + (
             [f"kde {modes['kde_weight']:g}"] if modes.get("kde_weight") else [])
         tags.append(f"{modes['k']} hypotheses, {'+'.join([modes.get('loss', 'wta'), *extras])}")
+    tags += list(variant or [])
     return f"{name} [{', '.join(tags)}]" if tags else name
 
 
@@ -169,7 +170,7 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
     records.sort(key=lambda item: item[1].get("col_gt") is None)
     for path, record in records:
         add(record, model_label(record["model"], record.get("fusion"), record.get("recipe"), scorer_label(record),
-                                record.get("modes")), path)
+                                record.get("modes"), variant_tags(record)), path)
         for name, baseline in (record.get("baselines") or {}).items():
             key = (fold_key(record), name)
             # Deterministic baselines are identical across seeds and variants: count them once per fold.
@@ -261,7 +262,7 @@ def collect_per_type(sweep_dir: Path) -> pd.DataFrame:
     seen: set[tuple[str, str, str]] = set()
     for path, record in read_records(sweep_dir):
         label = model_label(record["model"], record.get("fusion"), record.get("recipe"), scorer_label(record),
-                            record.get("modes"))
+                            record.get("modes"), variant_tags(record))
         for category, entry in (record.get("per_type") or {}).items():
             base = {"fold": fold_key(record), "category": category, "source": str(path)}
             rows.append(base | {"model": label, "seed": record["seed"]} | {k: entry.get(k) for k in PER_TYPE_KEYS})

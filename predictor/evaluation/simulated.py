@@ -14,7 +14,7 @@ from typing import Any
 
 import pandas as pd
 
-from predictor.evaluation.study import scorer_label
+from predictor.evaluation.study import scorer_label, variant_tags
 
 SIM_COLUMNS = ["dataset", "recipe", "fusion", "scorer", "seed", "ade", "fde", "ade_alone", "fde_alone", "col_pred",
                "cv_ade", "cv_fde", "variant", "run"]
@@ -30,10 +30,8 @@ def simulated_dataset(record: dict[str, Any]) -> str | None:
 
 
 def variant_label(record: dict[str, Any]) -> str:
-    """What a run changes in its recipe's training: ``collision <w>`` for the collision hinge, else ``base``."""
-    train = (record.get("config") or {}).get("train") or {}
-    weight = float(train.get("collision_weight") or 0.0)
-    return f"collision {weight:g}" if weight > 0 else "base"
+    """What a run adds to its recipe (:func:`variant_tags`, e.g. ``motion + collision 1``), else ``base``."""
+    return " + ".join(variant_tags(record)) or "base"
 
 
 def simulated_rows(records: list[tuple[Path, dict[str, Any]]]) -> pd.DataFrame:

@@ -49,6 +49,15 @@ def scorer_label(record: dict[str, Any]) -> str:
     return value + plus + limit
 
 
+def variant_tags(record: dict[str, Any]) -> list[str]:
+    """What a run adds to its recipe's model and training (issue 22's mechanisms), from its recorded config:
+    ``motion`` (``predictor.social_motion``), ``collision <w>`` (``train.collision_weight``); [] for neither."""
+    config = record.get("config") or {}
+    tags = ["motion"] if (config.get("predictor") or {}).get("social_motion") else []
+    weight = float((config.get("train") or {}).get("collision_weight") or 0.0)
+    return tags + ([f"collision {weight:g}"] if weight > 0 else [])
+
+
 def study_rows(records: list[dict[str, Any]]) -> pd.DataFrame:
     """One row per Social-LSTM run, :data:`STUDY_COLUMNS`, sorted by recipe, fusion, scorer, fold, seed."""
     rows = [{"recipe": r.get("recipe") or "paper", "fold": r["fold"], "fusion": r.get("fusion") or "none",
