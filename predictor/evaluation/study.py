@@ -34,6 +34,7 @@ COMPARISONS = [
     ("embed nearest-5 - embed", ("embed", "default+nearest5"), ("embed", "default")),
 ]
 METRICS = ("ade", "fde")
+DEFAULT_GRID_SIDE = 4.0  # metres: conf/predictor/social_lstm.yaml's neighborhood_size (a run's tag names another)
 
 
 def scorer_label(record: dict[str, Any]) -> str:
@@ -51,11 +52,15 @@ def scorer_label(record: dict[str, Any]) -> str:
 
 def variant_tags(record: dict[str, Any]) -> list[str]:
     """What a run adds to its recipe's model and training (issue 22's mechanisms), from its recorded config:
-    ``motion`` (``predictor.social_motion``), ``collision <w>`` (``train.collision_weight``); [] for neither."""
+    ``motion`` (``predictor.social_motion``), ``collision <w>`` (``train.collision_weight``), ``grid <s> m``
+    (``predictor.neighborhood_size`` other than the default); [] for none of them."""
     config = record.get("config") or {}
-    tags = ["motion"] if (config.get("predictor") or {}).get("social_motion") else []
+    predictor = config.get("predictor") or {}
+    tags = ["motion"] if predictor.get("social_motion") else []
     weight = float((config.get("train") or {}).get("collision_weight") or 0.0)
-    return tags + ([f"collision {weight:g}"] if weight > 0 else [])
+    tags += [f"collision {weight:g}"] if weight > 0 else []
+    side = predictor.get("neighborhood_size")
+    return tags + ([f"grid {float(side):g} m"] if side is not None and float(side) != DEFAULT_GRID_SIDE else [])
 
 
 def study_rows(records: list[dict[str, Any]]) -> pd.DataFrame:
