@@ -2,7 +2,8 @@
 # Stage 2 as issue 12 rebuilt it: the same network as `paper`, but each pedestrian in its own frame
 # (equivariant to rotating, reflecting and shifting the scene), the mean a residual on constant velocity
 # (untrained = CV; standing pedestrians continue their last step), trained on its own free-running 12-step rollout
-# (mean Euclidean error + a small NLL for sigma/rho), AdamW with a cosine schedule.
+# (mean Euclidean error + a small NLL for sigma/rho, + a collision hinge on its own predictions), AdamW with a cosine
+# schedule; the social tensor also carries each neighbour's exact offset and relative step (issue 22).
 recipe_name: improved
 predictor:
   frame: local
@@ -12,6 +13,8 @@ predictor:
   still_rule: cv            # their last observed step continued, no residual (CV beat staying still for them on
   #                           every fold's train and val split: standing people drift along their last step)
   sampling: trajectory      # best-of-20 draws: one correlated draw per trajectory (chosen on HOTEL validation)
+  social_motion: true       # each neighbour's exact offset and relative step in the social tensor (issue 22: with the
+  #                           collision hinge, five-fold ADE 0.499 against 0.504 and Col-I 5.0 % against 8.2 %)
 modes:
   k: 20                     # a 20-hypothesis head fitted on the trained encoder (predictor/model/modes.py, issue 23):
   loss: wta                 # the 20 samples of best-of-20 and predict's n_samples; the mean rollout is unchanged
@@ -31,7 +34,8 @@ train:
   loss: rollout
   nll_weight: 0.01
   fde_weight: 0.0
-  collision_weight: 0.0     # the collision hinge on the rollout's own predictions (predictor.model.collision)
+  collision_weight: 1.0     # the collision hinge on the rollout's own predictions (predictor.model.collision; 1 chosen on
+  #                           ZARA1's and HOTEL's validation split: under 1 % of val ADE for a quarter less val Col-I)
   collision_distance: 0.2   # m between predicted centres: Col-I's 2 x 0.1 m
   augment: reflect          # with mirror_in_training=false: one copy on randomly mirrored scenes
   mirror_in_training: false # half the training cost; validation and test use the mirror average

@@ -1,0 +1,10 @@
+- seed=0
+- predictor.fusion=embed
+- modes.k=0
+- predictor.social_motion=True
+- data.fold=hotel
+- train.collision_weight=0
+- train.num_threads=1
+- train.progress_bar=False
+- eval.plots=False
+- resume=True
