@@ -155,9 +155,9 @@ def network_macs(config: ModelConfig, rows: int, steps: int) -> int:
     """Multiply-adds of the network's dense layers over a rollout: ``rows`` rows (pedestrians x copies) for
     ``steps`` LSTM steps (the per-pair gathers and the social pooling's sums are left out: a lower bound)."""
     E, H, G2 = config.embedding_dim, config.hidden_dim, config.grid_size**2
-    parts = 3 if config.fusion == "embed" else 2
-    per_row = 2 * E + H * E + G2 * E * E + (G2 * E * E if config.fusion == "embed" else 0) \
-        + (parts * E + H) * 4 * H + H * 5
+    pooled = 1 + (config.fusion == "embed") + bool(config.social_motion)  # grids embedded per row: hidden states,
+    #                                        attention (embed), motion (social_motion; its per-pair Linear(4, E) left out)
+    per_row = 2 * E + H * E + pooled * G2 * E * E + ((1 + pooled) * E + H) * 4 * H + H * 5
     return per_row * rows * steps
 
 

@@ -26,11 +26,13 @@ def test_network_count_is_the_counted_step_less_the_per_pair_attention_input() -
             model = SocialLSTM(recipe_model_config(recipe, fusion)).eval()
             state = model.init_state(30)
             att = torch.rand(pairs.n_pairs)
-            counted = _counted_macs(lambda: model.step(pos[:, 1] - pos[:, 0], pos[:, 1], state, pairs, att))
+            motion = torch.randn(pairs.n_pairs, 4) if model.config.social_motion else None
+            counted = _counted_macs(lambda: model.step(pos[:, 1] - pos[:, 0], pos[:, 1], state, pairs, att,
+                                                       motion=motion))
             ours = network_macs(model.config, 30, 1)
-            # a lower bound: embed's Linear(1, E) per pair in the grid is left out, nothing else
-            assert ours <= counted <= ours * 1.01, (recipe, fusion, ours, counted)
-            assert ours == counted or fusion == "embed"
+            # a lower bound: embed's Linear(1, E) and the motion's Linear(4, E) per pair in the grid are left out
+            assert ours <= counted <= ours * 1.03, (recipe, fusion, ours, counted)
+            assert ours == counted or fusion == "embed" or model.config.social_motion
 
 
 def test_scorer_count_is_the_counted_scorer_less_the_mean_of_the_pair_embeddings() -> None:
