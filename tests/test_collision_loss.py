@@ -71,7 +71,7 @@ def test_pairs_that_truly_come_that_close_are_left_out():
 def test_lone_walkers_give_zero_with_a_gradient_graph():
     p = torch.zeros(3, 12, 2, requires_grad=True)
     value = collision.collision_hinge(p, torch.zeros(3, 12, 2), PairIndex.from_sizes([1, 1, 1]), 0.2)
-    assert float(value) == 0.0
+    assert float(value.detach()) == 0.0
     value.backward()  # no error: the term joins the loss even for a batch of lone walkers
 
 

@@ -23,6 +23,7 @@ from typing import Callable
 import numpy as np
 
 from predictor.data.eth_ucy import RECORDINGS
+from predictor.data.social_force import STOP_DISTANCE, SocialForceCrowds  # its package is imported on first use
 
 # (positions, velocities, preferred velocities (B,N,2), radii, max speeds (B,N), active (B,N)) -> (B,N,2)
 VelocityFn = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
@@ -70,9 +71,10 @@ class SyntheticConfig:
                              f"{self.scenes_per_file}) so train/ and val/ both get scenes")
         if self.solver not in SOLVERS:
             raise ValueError(f"synthetic.solver={self.solver!r} must be one of {list(SOLVERS)}")
-        if self.solver == "social_force" and not self.goal_tolerance > 0.5:
-            raise ValueError(f"synthetic.goal_tolerance={self.goal_tolerance} must be > 0.5 with solver=social_force "
-                             f"(its humans stop 0.5 m before their goal and would never leave)")
+        if self.solver == "social_force" and not self.goal_tolerance > STOP_DISTANCE:
+            raise ValueError(f"synthetic.goal_tolerance={self.goal_tolerance} must be > {STOP_DISTANCE} with "
+                             f"solver=social_force (its humans stop {STOP_DISTANCE} m before their goal and would "
+                             f"never leave)")
         if self.humans_per_scene < 1:
             raise ValueError(f"synthetic.humans_per_scene={self.humans_per_scene} must be >= 1")
 
@@ -134,8 +136,6 @@ def simulate_file(rng: np.random.Generator, cfg: SyntheticConfig,
     active = np.ones((b_count, n), dtype=bool)
     forces = None
     if velocity_fn is None:
-        from predictor.data.social_force import SocialForceCrowds  # noqa: PLC0415 - its package is imported lazily
-
         forces = SocialForceCrowds(pos, goals, v_pref, cfg.sim_dt, cfg.human_radius)
     n_samples = int(math.floor(cfg.max_scene_time / cfg.frame_dt)) + 1
     scene_frames = (n_samples + cfg.gap_frames) * cfg.frame_step

@@ -180,9 +180,9 @@ def _step(model: SocialLSTM, d: Tensor, pos: Tensor, frames: Tensor, state: tupl
     """One LSTM step with the displacement and the social grid in each target's frame (and, with
     ``social_motion``, each neighbour's exact offset and relative displacement in that frame, with gradient:
     a prediction that walks into a neighbour is seen, and a loss on it reaches the neighbour's path)."""
-    frames_i = frames.index_select(0, pairs.i)
     motion = None
-    with torch.set_grad_enabled(torch.is_grad_enabled() and model.config.social_motion):
+    with torch.set_grad_enabled(torch.is_grad_enabled() and model.config.social_motion):  # a graph only if used
+        frames_i = frames.index_select(0, pairs.i)
         offsets = to_local(pos.index_select(0, pairs.j) - pos.index_select(0, pairs.i), frames_i)
     if model.config.social_motion:
         motion = torch.cat((offsets, to_local(d.index_select(0, pairs.j) - d.index_select(0, pairs.i), frames_i)), -1)
