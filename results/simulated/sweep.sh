@@ -11,8 +11,8 @@ shift 2 || shift 1
 HERE=$(cd "$(dirname "$0")" && pwd)
 OUT=$HERE/runs/$TAG
 cd "$WT"
-OMP_NUM_THREADS=1 python -m pipelines.stage2_predict -m data=sim_orca,sim_social_force predictor.fusion=embed,none \
+OMP_NUM_THREADS=1 "${PYTHON:-python}" -m pipelines.stage2_predict -m data=sim_orca,sim_social_force predictor.fusion=embed,none \
   seed=0,1,2 modes.k=0 eval.per_type=false train.num_threads=1 train.progress_bar=false eval.plots=false \
   resume=true hydra.launcher.n_jobs=${JOBS:-2} hydra.sweep.dir=$OUT \
   'hydra.sweep.subdir=${data.synthetic.solver}_${predictor.fusion}_seed${seed}' "$@"
-python -m pipelines.report "$HERE/runs" --out "$HERE/report" --simulated-csv "$HERE/../simulated_benchmark.csv"
+"${PYTHON:-python}" -m pipelines.report "$HERE/runs" --out "$HERE/report" --simulated-csv "$HERE/../simulated_benchmark.csv"
