@@ -608,7 +608,6 @@ class CrowdEnv(gymnasium.Env):
         return self._advance(v, theta)
 
     def _advance(self, ego_v: np.ndarray, theta: float):
-        cfg = self.config
         human_v = self._human_orca_velocities()
         out = self._outcomes(ego_v[None], human_v)
         self.world.step(np.vstack([ego_v[None], human_v]))

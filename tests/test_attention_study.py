@@ -21,6 +21,7 @@ from pipelines.settings import stage2_settings
 from predictor.evaluation.report import ReportError
 from predictor.evaluation.study import (
     STUDY_COLUMNS,
+    STUDY_FIGURES,
     paired_differences,
     paired_interval,
     scorer_label,
@@ -33,7 +34,9 @@ CELLS = {"improved_none": ("improved", "none", "trained"), "improved_embed": ("i
          "improved_weighted": ("improved", "weighted", "trained"),
          "improved_random": ("improved", "embed", "random"), "improved_distance": ("improved", "embed", "distance"),
          "paper_none": ("paper", "none", "trained"), "paper_embed": ("paper", "embed", "trained"),
-         "improved_embed_near5": ("improved", "embed", "trained"), "paper_random": ("paper", "embed", "random")}
+         "improved_embed_near5": ("improved", "embed", "trained"), "paper_random": ("paper", "embed", "random"),
+         "social_none": ("improved", "none", "trained"), "social_embed": ("improved", "embed", "trained"),
+         "social_random": ("improved", "embed", "random")}
 
 
 # ---------------------------------------------------------------- distance scorer
@@ -103,14 +106,19 @@ def test_each_study_cell_sets_recipe_fusion_and_scorer(cell: str) -> None:
     assert (settings.recipe, settings.model.fusion, settings.scorer_kind) == (recipe, fusion, kind)
     assert cfg.study_cell == cell
     assert settings.train.epochs == (6 if recipe == "improved" else 30)
+    # the cells of issue 22's re-run keep the recipe's mechanisms; the earlier cells ran without them
+    social = cell.startswith("social_")
+    assert settings.model.social_motion == social and (settings.train.collision_weight > 0) == social
     if fusion == "none":
         assert settings.build_scorer() is None and settings.scorer_label is None
     elif kind == "trained":
         near = cfg.scorer.get("nearest_k")
         assert settings.scorer_label == ("default" if near is None else f"default+nearest{near}")
-        assert (near is None) == (cell != "improved_embed_near5")
+        assert (near is None) == (cell not in ("improved_embed_near5", "social_embed"))
     else:
-        assert settings.scorer_label == kind and settings.build_scorer().source["kind"] == kind
+        near = cfg.scorer.get("nearest_k")
+        assert settings.scorer_label == (kind if near is None else f"{kind}+nearest{near}")
+        assert settings.build_scorer().source["kind"] == kind
 
 
 def test_bad_scorer_config_names_the_key() -> None:
@@ -202,6 +210,36 @@ def test_paired_differences_pair_by_fold_and_seed() -> None:
     assert dist.n_pairs == 1 and math.isnan(dist.d_ade_lo)
 
 
+def test_variants_of_one_recipe_are_kept_apart_and_interacting_pairs_are_differenced() -> None:
+    """Runs with issue 22's mechanisms (recorded in their config) form their own variant: two runs of one cell that
+    differ only by them are no duplicates and are never paired with each other; ADE on interacting pedestrians
+    (per_type.interacting) is differenced like ADE, and a pair that lacks it gives no interval."""
+    mech = {"config": {"predictor": {"social_motion": True}, "train": {"collision_weight": 1.0}}}
+    records = []
+    for k, fold in enumerate(FOLDS):
+        for seed in (0, 1):
+            base = 0.4 + 0.1 * k + 0.01 * seed
+            for fusion, scorer, factor in (("none", None, 1.0), ("embed", "default", 0.98)):
+                plain = _record("improved", fold, fusion, scorer, seed, base * factor)
+                social = _record("improved", fold, fusion, scorer, seed, base * factor * 0.9) | mech
+                social["per_type"] = {"interacting": {"ade": 2 * base * factor, "fde": 4 * base * factor,
+                                                      "ade_alone": 2 * base}}
+                records += [plain, social]
+    rows = study_rows(records)
+    assert len(rows) == 40 and set(rows.variant) == {"base", "motion + collision 1"}
+    social = rows[rows.variant != "base"]
+    assert social.ade_interacting.notna().all() and rows[rows.variant == "base"].ade_interacting.isna().all()
+    diffs = paired_differences(rows).set_index(["variant", "comparison", "scope"])
+    got = diffs.loc[("motion + collision 1", "embed - none", "all")]
+    assert got.n_pairs == 10
+    assert got.d_ade_pct == pytest.approx(-2.0) and got.d_ade_interacting_pct == pytest.approx(-2.0)
+    assert got.d_ade_interacting == pytest.approx(np.mean([2 * (0.4 + 0.1 * k + 0.01 * s) * -0.02
+                                                          for k in range(5) for s in (0, 1)]))
+    assert diffs.loc[("motion + collision 1", "embed - none", "AVG")].n_pairs == 2
+    plain = diffs.loc[("base", "embed - none", "all")]
+    assert plain.d_ade_pct == pytest.approx(-2.0) and math.isnan(plain.d_ade_interacting)
+
+
 def test_duplicate_runs_of_one_cell_are_refused() -> None:
     records = [_record("improved", "eth", "none", None, 0, 0.5), _record("improved", "eth", "none", None, 0, 0.6)]
     with pytest.raises(ValueError, match="two runs of the same study cell"):
@@ -274,7 +312,7 @@ def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_pat
     as_studied = tmp_path / "zara1_embed_stay.pt"
     atomic_torch_save(shipped | {"model_config": shipped["model_config"] | {"still_rule": "stay"}}, as_studied)
     table = pd.read_csv(repo / "results" / "attention_study.csv")
-    row = table[(table.recipe == "improved") & (table.fold == "zara1") & (table.fusion == "embed")
+    row = table[(table.recipe == "improved") & (table.variant == "base") & (table.fold == "zara1") & (table.fusion == "embed")
                 & (table.scorer == "default+nearest5") & (table.seed == 0)]
     assert len(row) == 1, "the study's seed-0 zara1 embed (nearest 5) run has not landed in results/attention_study.csv"
     subprocess.run([sys.executable, "-m", "pipelines.evaluate", f"checkpoint={as_studied}", "data=eth_ucy",
@@ -283,5 +321,5 @@ def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_pat
     record = json.loads((tmp_path / "run" / "metrics.json").read_text())
     # the deterministic figures: the shipped model's 20 samples are its multimodal head's since issue 23
     # (the head leaves the mean rollout untouched), the study's were Gaussian draws
-    for key in [c for c in STUDY_COLUMNS[5:] if "best_of" not in c]:
+    for key in [c for c in STUDY_FIGURES if "best_of" not in c and "interacting" not in c]:
         assert record[key] == pytest.approx(float(row.iloc[0][key]), abs=2e-6), key

@@ -14,7 +14,7 @@ from typing import Any
 
 import pandas as pd
 
-from predictor.evaluation.study import scorer_label, variant_tags
+from predictor.evaluation.study import scorer_label, variant_label
 
 SIM_COLUMNS = ["dataset", "recipe", "fusion", "scorer", "seed", "ade", "fde", "ade_alone", "fde_alone", "col_pred",
                "cv_ade", "cv_fde", "variant", "run"]
@@ -27,11 +27,6 @@ def simulated_dataset(record: dict[str, Any]) -> str | None:
         return None
     synthetic = ((record.get("config") or {}).get("data") or {}).get("synthetic") or {}
     return str(synthetic.get("solver") or "orca")  # runs recorded before the solver key were ORCA's
-
-
-def variant_label(record: dict[str, Any]) -> str:
-    """What a run adds to its recipe (:func:`variant_tags`, e.g. ``motion + collision 1``), else ``base``."""
-    return " + ".join(variant_tags(record)) or "base"
 
 
 def simulated_rows(records: list[tuple[Path, dict[str, Any]]]) -> pd.DataFrame:

@@ -19,8 +19,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-STUDY_COLUMNS = ["recipe", "fold", "fusion", "scorer", "seed", "ade", "fde", "ade_best_of_20", "fde_best_of_20",
-                 "ade_alone", "fde_alone", "col_pred"]
+STUDY_KEYS = ["recipe", "variant", "fold", "fusion", "scorer", "seed"]  # one run per key
+# a run's figures; the *_interacting ones are its TrajNet++ Type III pedestrians' (per_type.interacting; NaN for runs
+# evaluated without per_type)
+STUDY_FIGURES = ["ade", "fde", "ade_best_of_20", "fde_best_of_20", "ade_alone", "fde_alone", "col_pred",
+                 "ade_interacting", "fde_interacting", "ade_interacting_alone"]
+STUDY_COLUMNS = STUDY_KEYS + STUDY_FIGURES
 FOLDS = ["eth", "hotel", "univ", "zara1", "zara2"]
 PAPER_CHANGE_PCT = {"ade": -6.2, "fde": -6.3}  # the paper's attention vs Social-LSTM, five-fold average
 # (name, treatment (fusion, scorer), control (fusion, scorer)): if RL attention helps, embed beats all three
@@ -32,8 +36,10 @@ COMPARISONS = [
     # follow-up: the scorer limited to each target's 5 nearest neighbours (conf/study/improved_embed_near5.yaml)
     ("embed nearest-5 - none", ("embed", "default+nearest5"), ("none", "default")),
     ("embed nearest-5 - embed", ("embed", "default+nearest5"), ("embed", "default")),
+    # issue 22's re-run (conf/study/social_*.yaml): the recipe attends to the 5 nearest, the control's scorer too
+    ("embed nearest-5 - random scorer nearest-5", ("embed", "default+nearest5"), ("embed", "random+nearest5")),
 ]
-METRICS = ("ade", "fde")
+METRICS = ("ade", "fde", "ade_interacting")  # the paired differences
 DEFAULT_GRID_SIDE = 4.0  # metres: conf/predictor/social_lstm.yaml's neighborhood_size (a run's tag names another)
 
 
@@ -63,21 +69,34 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     return tags + ([f"grid {float(side):g} m"] if side is not None and float(side) != DEFAULT_GRID_SIDE else [])
 
 
+def variant_label(record: dict[str, Any]) -> str:
+    """What a run adds to its recipe (:func:`variant_tags`, e.g. ``motion + collision 1``), else ``base``."""
+    return " + ".join(variant_tags(record)) or "base"
+
+
+def _figures(record: dict[str, Any]) -> dict[str, Any]:
+    interacting = (record.get("per_type") or {}).get("interacting") or {}
+    return {**{k: record.get(k) for k in STUDY_FIGURES if not k.endswith(("_interacting", "_interacting_alone"))},
+            "ade_interacting": interacting.get("ade"), "fde_interacting": interacting.get("fde"),
+            "ade_interacting_alone": interacting.get("ade_alone")}
+
+
 def study_rows(records: list[dict[str, Any]]) -> pd.DataFrame:
-    """One row per Social-LSTM run, :data:`STUDY_COLUMNS`, sorted by recipe, fusion, scorer, fold, seed."""
-    rows = [{"recipe": r.get("recipe") or "paper", "fold": r["fold"], "fusion": r.get("fusion") or "none",
-             "scorer": scorer_label(r), "seed": int(r["seed"]), **{k: r.get(k) for k in STUDY_COLUMNS[5:]}}
+    """One row per Social-LSTM run, :data:`STUDY_COLUMNS`, sorted by recipe, variant, fusion, scorer, fold, seed.
+    The variant keeps runs of one recipe with different mechanisms (issue 22's) apart: they are not paired."""
+    rows = [{"recipe": r.get("recipe") or "paper", "variant": variant_label(r), "fold": r["fold"],
+             "fusion": r.get("fusion") or "none", "scorer": scorer_label(r), "seed": int(r["seed"]), **_figures(r)}
             for r in records if r.get("model") == "social_lstm"]
     table = pd.DataFrame(rows, columns=STUDY_COLUMNS)
     if table.empty:
         return table
-    duplicated = table.duplicated(subset=STUDY_COLUMNS[:5], keep=False)
+    duplicated = table.duplicated(subset=STUDY_KEYS, keep=False)
     if duplicated.any():
         first = table[duplicated].iloc[0]
-        raise ValueError(f"two runs of the same study cell: {dict(first[STUDY_COLUMNS[:5]])}")
+        raise ValueError(f"two runs of the same study cell: {dict(first[STUDY_KEYS])}")
     fold_rank = {f: k for k, f in enumerate(FOLDS)}
     return (table.assign(_fold=table["fold"].map(lambda f: fold_rank.get(f, len(FOLDS))))
-            .sort_values(["recipe", "fusion", "scorer", "_fold", "seed"]).drop(columns="_fold")
+            .sort_values(["recipe", "variant", "fusion", "scorer", "_fold", "seed"]).drop(columns="_fold")
             .reset_index(drop=True))
 
 
@@ -101,20 +120,20 @@ def paired_interval(diffs: np.ndarray, level: float = 0.95) -> tuple[float, floa
     return mean, mean - half, mean + half, p
 
 
-def _variant(rows: pd.DataFrame, recipe: str, fusion: str, scorer: str) -> pd.DataFrame:
-    part = rows[(rows["recipe"] == recipe) & (rows["fusion"] == fusion) & (rows["scorer"] == scorer)]
+def _variant(rows: pd.DataFrame, fusion: str, scorer: str) -> pd.DataFrame:
+    part = rows[(rows["fusion"] == fusion) & (rows["scorer"] == scorer)]
     return part.set_index(["fold", "seed"])
 
 
 def paired_differences(rows: pd.DataFrame) -> pd.DataFrame:
-    """Per recipe, comparison and scope (``all`` pairs, one fold, or ``AVG``: the five-fold average per
-    seed): n pairs and, for ADE and FDE, the mean difference in metres and in per cent of the control
-    with their 95 % paired t intervals and p-values."""
+    """Per recipe and variant, comparison and scope (``all`` pairs, one fold, or ``AVG``: the five-fold average
+    per seed): n pairs and, for each of :data:`METRICS`, the mean difference in metres and in per cent of the
+    control with their 95 % paired t intervals and p-values (NaN where a pair lacks the figure)."""
     records = []
-    for recipe in sorted(set(rows["recipe"])):
+    for (recipe, variant), group in rows.groupby(["recipe", "variant"], sort=True):
         for name, (t_fusion, t_scorer), (c_fusion, c_scorer) in COMPARISONS:
-            treat = _variant(rows, recipe, t_fusion, t_scorer)
-            ctrl = _variant(rows, recipe, c_fusion, c_scorer)
+            treat = _variant(group, t_fusion, t_scorer)
+            ctrl = _variant(group, c_fusion, c_scorer)
             both = treat.index.intersection(ctrl.index)
             if len(both) == 0:
                 continue
@@ -126,13 +145,18 @@ def paired_differences(rows: pd.DataFrame) -> pd.DataFrame:
             seeds = sorted(s for s in set(both.get_level_values("seed"))
                            if all((f, s) in both for f in FOLDS))
             if seeds:  # five-fold averages per seed
-                avg_t = pd.DataFrame({m: [t.loc[[(f, s) for f in FOLDS], m].mean() for s in seeds] for m in METRICS})
-                avg_c = pd.DataFrame({m: [c.loc[[(f, s) for f in FOLDS], m].mean() for s in seeds] for m in METRICS})
+                avg_t = pd.DataFrame({m: [t.loc[[(f, s) for f in FOLDS], m].mean(skipna=False) for s in seeds]
+                                      for m in METRICS})
+                avg_c = pd.DataFrame({m: [c.loc[[(f, s) for f in FOLDS], m].mean(skipna=False) for s in seeds]
+                                      for m in METRICS})
                 scopes.append(("AVG", avg_t, avg_c))
             for scope, a, b in scopes:
-                record: dict[str, Any] = {"recipe": recipe, "comparison": name, "scope": scope, "n_pairs": len(a)}
+                record: dict[str, Any] = {"recipe": recipe, "variant": variant, "comparison": name, "scope": scope,
+                                          "n_pairs": len(a)}
                 for m in METRICS:
                     x, y = a[m].to_numpy(float), b[m].to_numpy(float)
+                    if np.isnan(x).any() or np.isnan(y).any():
+                        x, y = np.array([]), np.array([])
                     mean, lo, hi, p = paired_interval(x - y)
                     rel, rlo, rhi, _ = paired_interval(100.0 * (x - y) / y)
                     record |= {f"d_{m}": mean, f"d_{m}_lo": lo, f"d_{m}_hi": hi, f"p_{m}": p,
@@ -156,14 +180,15 @@ def differences_markdown(diffs: pd.DataFrame) -> str:
              "Mean over pairs with a 95 % paired t interval; negative = the treatment predicts better. "
              f"The paper reports {PAPER_CHANGE_PCT['ade']} % ADE / {PAPER_CHANGE_PCT['fde']} % FDE for "
              "attention over Social-LSTM (five-fold average). `AVG`: the five-fold average per seed.", ""]
-    for recipe, part in diffs.groupby("recipe", sort=True):
-        lines += [f"#### recipe `{recipe}`", "",
-                  "| comparison | scope | pairs | ΔADE % | ΔFDE % | ΔADE m | ΔFDE m | p (ADE) |",
-                  "|---|---|---|---|---|---|---|---|"]
+    for (recipe, variant), part in diffs.groupby(["recipe", "variant"], sort=True):
+        lines += [f"#### recipe `{recipe}`" + ("" if variant == "base" else f", {variant}"), "",
+                  "| comparison | scope | pairs | ΔADE % | ΔFDE % | ΔADE m | ΔFDE m | p (ADE) | ΔADE interacting % |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for _, r in part.iterrows():
+            inter = "-" if r["d_ade_interacting"] != r["d_ade_interacting"] else _ci(r, "d_ade_interacting_pct", "+.1f")
             lines.append(f"| {r['comparison']} | {r['scope']} | {r['n_pairs']} | {_ci(r, 'd_ade_pct', '+.1f')} | "
                          f"{_ci(r, 'd_fde_pct', '+.1f')} | {_ci(r, 'd_ade', '+.3f')} | {_ci(r, 'd_fde', '+.3f')} | "
-                         f"{'-' if r['p_ade'] != r['p_ade'] else format(r['p_ade'], '.3f')} |")
+                         f"{'-' if r['p_ade'] != r['p_ade'] else format(r['p_ade'], '.3f')} | {inter} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -178,17 +203,18 @@ def plot_differences(diffs: pd.DataFrame, path: Path) -> None:
     part = diffs[diffs["scope"] != "all"]
     if part.empty:
         return
-    recipes = sorted(set(part["recipe"]))
+    recipes = sorted(set(zip(part["recipe"], part["variant"])))
     scopes = [s for s in [*FOLDS, "AVG"] if s in set(part["scope"])]
     comparisons = [c[0] for c in COMPARISONS if c[0] in set(part["comparison"])]
     fig, axes = plt.subplots(len(recipes), 2, figsize=(12, 3.6 * len(recipes)), squeeze=False)
     width = 0.8 / max(1, len(comparisons))
     x = np.arange(len(scopes))
-    for row, recipe in enumerate(recipes):
-        for col, m in enumerate(METRICS):
+    for row, (recipe, variant) in enumerate(recipes):
+        for col, m in enumerate(METRICS[:2]):
             ax = axes[row, col]
             for k, name in enumerate(comparisons):
-                sel = part[(part["recipe"] == recipe) & (part["comparison"] == name)].set_index("scope").reindex(scopes)
+                sel = part[(part["recipe"] == recipe) & (part["variant"] == variant)
+                           & (part["comparison"] == name)].set_index("scope").reindex(scopes)
                 mean = sel[f"d_{m}_pct"].to_numpy(float)
                 err = np.vstack((mean - sel[f"d_{m}_pct_lo"].to_numpy(float), sel[f"d_{m}_pct_hi"].to_numpy(float) - mean))
                 ax.errorbar(x + (k - (len(comparisons) - 1) / 2) * width, mean, yerr=np.nan_to_num(err), fmt="o",
@@ -197,7 +223,8 @@ def plot_differences(diffs: pd.DataFrame, path: Path) -> None:
             ax.axhline(PAPER_CHANGE_PCT[m], color="grey", linestyle="--", linewidth=0.8, label="paper")
             ax.set_xticks(x, [s.upper() for s in scopes])
             ax.set_ylabel(f"Δ{m.upper()} (% of control)")
-            ax.set_title(f"recipe {recipe}: {m.upper()}, 95 % paired t intervals")
+            shown = recipe if variant == "base" else f"{recipe} + {variant}"
+            ax.set_title(f"recipe {shown}: {m.upper()}, 95 % paired t intervals")
         axes[row, 0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -215,9 +242,9 @@ def study_sections(records: list[dict[str, Any]], out_dir: Path, csv_path: Path 
     written["study"] = csv_path
     diffs = paired_differences(rows)
     sections = [f"## Attention study ({len(rows)} runs; per-run rows in `{csv_path.name}`)", ""]
-    counts = rows.groupby(["recipe", "fusion", "scorer"]).size().rename("runs").reset_index()
-    sections += ["| recipe | fusion | scorer | runs |", "|---|---|---|---|"]
-    sections += [f"| {r.recipe} | {r.fusion} | {r.scorer} | {r.runs} |" for r in counts.itertuples()]
+    counts = rows.groupby(["recipe", "variant", "fusion", "scorer"]).size().rename("runs").reset_index()
+    sections += ["| recipe | variant | fusion | scorer | runs |", "|---|---|---|---|---|"]
+    sections += [f"| {r.recipe} | {r.variant} | {r.fusion} | {r.scorer} | {r.runs} |" for r in counts.itertuples()]
     sections.append("")
     if not diffs.empty:
         diffs.to_csv(out_dir / "attention_study_differences.csv", index=False, float_format="%.6f")
