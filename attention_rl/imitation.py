@@ -23,10 +23,12 @@ from attention_rl.obs import ego_v_pref, observation_features
 from attention_rl.rl_common import (
     DEMO_STREAM,
     OPTIMIZERS,
+    RegressionLoss,
     discounted_returns,
     env_time_step,
     episode_seed,
     make_optimizer,
+    regression_loss,
     step_discount,
 )
 
@@ -49,9 +51,12 @@ class ImitationConfig:
     # look-ahead then exploits the value network where it never saw data (e.g. walking away from the
     # goal with the crowd behind); a few random steps cover those states with their true returns.
     random_action_prob: float = 0.0
+    compile: bool = False  # the regression through torch.compile (rl_common.regression_loss)
+    torch_threads: int = 0  # threads of the imitation epochs (0: the run's num_threads); the phase runs alone
 
     def __post_init__(self) -> None:
         require_int(self, ("episodes", "epochs", "batch_size"))
+        require_int(self, ("torch_threads",), minimum=0)
         require_positive(self, ("lr",))
         require_range(self, ("gamma",), 0.0, 1.0, low_open=True)
         require_choice(self, "optimizer", OPTIMIZERS)
@@ -127,8 +132,11 @@ def value_loss(net: ValueNetwork, obs: Mapping[str, torch.Tensor], targets: torc
 
 
 def imitation_epoch(net: ValueNetwork, memory: ReplayMemory, optimizer: torch.optim.Optimizer,
-                    batch_size: int, rng: np.random.Generator, spec: FeatureSpec) -> float:
-    """One pass over the demonstrations in memory (shuffled minibatches); mean MSE."""
+                    batch_size: int, rng: np.random.Generator, spec: FeatureSpec,
+                    loss_fn: RegressionLoss | None = None) -> float:
+    """One pass over the demonstrations in memory (shuffled minibatches); mean MSE (``loss_fn``:
+    rl_common.regression_loss of ``net``, compiled or not)."""
+    loss_fn = loss_fn or regression_loss(net)
     have = np.flatnonzero(~np.isnan(memory.data["value"][: len(memory)]))
     if have.size == 0:
         raise ValueError("no demonstration transitions (with Monte-Carlo values) in memory")
@@ -139,8 +147,7 @@ def imitation_epoch(net: ValueNetwork, memory: ReplayMemory, optimizer: torch.op
     total = torch.zeros((), dtype=torch.float64)
     for a in range(0, order.numel(), batch_size):
         idx = order[a:a + batch_size]
-        pred, _ = net(memory.features_batch(idx))
-        loss = nn.functional.mse_loss(pred.squeeze(-1), values.index_select(0, idx))
+        loss = loss_fn(memory.features_batch(idx), values.index_select(0, idx))
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
@@ -169,14 +176,20 @@ def run_imitation(env: Any, net: ValueNetwork, config: ImitationConfig, memory: 
                                    config.random_action_prob)
     t1 = time.perf_counter()
     optimizer = make_optimizer(net.parameters(), config.optimizer, config.lr, config.momentum)
+    loss_fn = regression_loss(net, config.compile)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 11]))
     losses = []
-    for epoch in range(config.epochs):
-        losses.append(imitation_epoch(net, memory, optimizer, config.batch_size, rng, spec))
-        if logger is not None and (epoch + 1) % max(1, config.log_every_epochs) == 0:
-            logger.record("imitation/epoch", epoch + 1)
-            logger.record("imitation/loss", losses[-1])
-            logger.dump(epoch + 1)
+    run_threads = torch.get_num_threads()
+    torch.set_num_threads(config.torch_threads or run_threads)
+    try:
+        for epoch in range(config.epochs):
+            losses.append(imitation_epoch(net, memory, optimizer, config.batch_size, rng, spec, loss_fn))
+            if logger is not None and (epoch + 1) % max(1, config.log_every_epochs) == 0:
+                logger.record("imitation/epoch", epoch + 1)
+                logger.record("imitation/loss", losses[-1])
+                logger.dump(epoch + 1)
+    finally:
+        torch.set_num_threads(run_threads)
     t2 = time.perf_counter()
     if logger is not None:
         for k, v in stats.items():

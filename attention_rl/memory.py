@@ -130,13 +130,15 @@ class ReplayMemory:
         self.position = int((self.position + n) % self.capacity)
         self.size = int(min(self.capacity, self.size + n))
 
-    def push_episode(self, observations: list[Mapping[str, np.ndarray]], rewards: np.ndarray,
-                     terminated: bool, discount: float, values: np.ndarray | None = None) -> None:
-        """An episode of T steps: T+1 observations, T rewards; only the last step can be terminal."""
+    def push_episode(self, observations: list[Mapping[str, np.ndarray]] | Mapping[str, np.ndarray],
+                     rewards: np.ndarray, terminated: bool, discount: float, values: np.ndarray | None = None) -> None:
+        """An episode of T steps: T+1 observations (a list, or already stacked), T rewards; only the last step
+        can be terminal."""
         T = len(rewards)
-        if len(observations) != T + 1:
-            raise ValueError(f"push_episode needs T+1={T + 1} observations, got {len(observations)}")
-        obs = stack_obs(observations)
+        obs = {k: np.asarray(observations[k]) for k in OBS_KEYS} if isinstance(observations, Mapping) \
+            else stack_obs(observations)
+        if obs["ego"].shape[0] != T + 1:
+            raise ValueError(f"push_episode needs T+1={T + 1} observations, got {obs['ego'].shape[0]}")
         dones = np.zeros(T, bool)
         if T:
             dones[-1] = bool(terminated)
@@ -176,6 +178,20 @@ class ReplayMemory:
                         cols(f["maps"]).index_select(0, idx)[:, None],
                         cols(mask)[:, None],
                         f["goal_feats"].index_select(0, idx)[:, None])
+
+    def next_state_slots(self, indices: np.ndarray) -> np.ndarray:
+        """For each transition, the slot whose stored state *is* its next state (the following slot, written
+        by the same episode push: the raw observations equal), else -1. Its stored features are then the
+        next state's, so the TD-target refresh gathers them instead of featurising s' again; a slot is only
+        overwritten after every older one, so the link holds for as long as the transition is in memory."""
+        idx = np.asarray(indices, np.int64)
+        following = (idx + 1) % self.capacity
+        same = following < self.size
+        for k in OBS_KEYS:
+            a, b = self.data["next_" + k][idx], self.data[k][following]
+            same &= (a == b).reshape(len(idx), a[0].size if len(idx) else 0).all(axis=1)
+        same &= self.stamp[following] == self.stamp[idx] + 1  # written right after it (not a later push)
+        return np.where(same, following, -1)
 
     def next_features(self, indices: np.ndarray) -> Features:
         """Features of the next states s' of ``indices`` (computed from the raw observations)."""

@@ -21,8 +21,8 @@ import numpy as np
 import torch
 from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.utils import LinearSchedule, set_random_seed
-from torch import nn
 
+from attention_rl.actor import EpisodeActor
 from attention_rl.artifacts import (
     numpy_global_state,
     python_state,
@@ -31,7 +31,7 @@ from attention_rl.artifacts import (
 )
 from attention_rl.checks import require_choice, require_int, require_positive, require_range
 from attention_rl.features import Features, FeatureSpec
-from attention_rl.memory import ReplayMemory
+from attention_rl.memory import ReplayMemory, stack_obs
 from attention_rl.networks import ValueNetwork
 from attention_rl.obs import ego_v_pref, observation_features, shared_humans_features
 from attention_rl.rl_common import (
@@ -41,6 +41,7 @@ from attention_rl.rl_common import (
     env_time_step,
     episode_seed,
     make_optimizer,
+    regression_loss,
     step_discount,
 )
 from attention_rl.scorer import plain
@@ -76,6 +77,10 @@ class RLConfig:
     log_every_episodes: int = 10
     checkpoint_every_episodes: int = 0  # 0 = only when asked
     torch_threads: int = 1  # decisions are tiny: more threads cost more than they give
+    # play the episodes in a process of their own beside the learner (attention_rl.actor): both cores work,
+    # episode e + 1 is played with the weights of before episode e's minibatches (a one-episode lag)
+    actor_process: bool = False
+    compile: bool = False  # the TD regression through torch.compile (rl_common.regression_loss)
 
     def __post_init__(self) -> None:
         require_int(self, ("episodes", "batch_size", "capacity", "target_update_episodes"))
@@ -157,6 +162,36 @@ def greedy_action(env: Any, net: ValueNetwork, obs: dict[str, np.ndarray], gamma
     return int(np.argmax(q))
 
 
+def epsilon_greedy(env: Any, net: ValueNetwork, config: RLConfig, obs: dict[str, np.ndarray], epsilon: float,
+                   rng: np.random.Generator) -> int:
+    """A uniform random action with probability epsilon (drawn from ``rng``), else the greedy one."""
+    if rng.random() < epsilon:
+        return int(rng.integers(int(env.action_space.n)))
+    return greedy_action(env, net, obs, config.gamma, config.mask_terminal_lookahead)
+
+
+def play_episode(env: Any, net: ValueNetwork, config: RLConfig, epsilon: float, seed: int | None,
+                 rng: np.random.Generator) -> tuple[dict[str, np.ndarray], np.ndarray, bool, bool, dict[str, Any]]:
+    """One epsilon-greedy episode: its T + 1 observations (stacked), T rewards, terminated, truncated and
+    summary. The learner's loop and the actor process (:mod:`attention_rl.actor`) both play through it."""
+    obs, _ = env.reset(seed=seed)
+    observations, rewards = [obs], []
+    terminated = truncated = False
+    event, discomfort_steps = "running", 0
+    while not (terminated or truncated):
+        obs, reward, terminated, truncated, info = env.step(epsilon_greedy(env, net, config, obs, epsilon, rng))
+        observations.append(obs)
+        rewards.append(float(reward))
+        event = str(info.get("event", "running"))
+        discomfort_steps += int(bool(info.get("discomfort", False)))
+    disc = step_discount(config.gamma, env_time_step(env), ego_v_pref(observations[0]))
+    r = np.asarray(rewards, np.float32)
+    summary = {"event": event, "steps": len(rewards), "time": len(rewards) * env_time_step(env),
+               "reward": float(r.sum()), "discounted_return": discounted_return(r, disc),
+               "discomfort_steps": discomfort_steps}
+    return stack_obs(observations), r, bool(terminated), bool(truncated), summary
+
+
 class RLTrainer:
     """Epsilon-greedy episodes, replay, TD regression, target network; its state for checkpoints.
 
@@ -172,6 +207,7 @@ class RLTrainer:
         self.net = net
         self.target_net = copy.deepcopy(net).eval()
         self.optimizer = make_optimizer(net.parameters(), config.optimizer, config.lr, config.momentum)
+        self.loss = regression_loss(net, config.compile)
         max_humans = env.observation_space["humans"].shape[0]
         if memory is None:
             memory = ReplayMemory(config.capacity, max_humans, spec=net.spec)
@@ -196,33 +232,26 @@ class RLTrainer:
         self.episode = 0
         self.history: list[dict[str, float]] = []
         self.action_space_n = int(env.action_space.n)
+        self.actor: EpisodeActor | None = None  # set by the loop when algo.rl.actor_process (attention_rl.actor)
+        self._actor_weights: dict[str, torch.Tensor] | None = None  # a resumed run's request in flight
 
     # -- acting -----------------------------------------------------------------------------
 
     def act(self, obs: dict[str, np.ndarray], epsilon: float) -> int:
         """Epsilon-greedy: a uniform random action with probability epsilon, else the greedy one."""
-        if self.rng.random() < epsilon:
-            return int(self.rng.integers(self.action_space_n))
-        return greedy_action(self.env, self.net, obs, self.config.gamma, self.config.mask_terminal_lookahead)
+        return epsilon_greedy(self.env, self.net, self.config, obs, epsilon, self.rng)
 
     def run_episode(self, epsilon: float, seed: int | None) -> dict[str, Any]:
         """Play one episode (pushes it into memory); returns its summary."""
-        obs, _ = self.env.reset(seed=seed)
-        observations, rewards = [obs], []
-        terminated = truncated = False
-        event, discomfort_steps = "running", 0
-        while not (terminated or truncated):
-            obs, reward, terminated, truncated, info = self.env.step(self.act(obs, epsilon))
-            observations.append(obs)
-            rewards.append(float(reward))
-            event = str(info.get("event", "running"))
-            discomfort_steps += int(bool(info.get("discomfort", False)))
-        disc = step_discount(self.config.gamma, env_time_step(self.env), ego_v_pref(observations[0]))
-        r = np.asarray(rewards, np.float32)
-        self.memory.push_episode(observations, r, self.episode_end_is_terminal(terminated, truncated), disc)
-        return {"event": event, "steps": len(rewards), "time": len(rewards) * env_time_step(self.env),
-                "reward": float(r.sum()), "discounted_return": discounted_return(r, disc),
-                "discomfort_steps": discomfort_steps}
+        observations, rewards, terminated, truncated, summary = play_episode(
+            self.env, self.net, self.config, epsilon, seed, self.rng)
+        self.push_played(observations, rewards, terminated, truncated)
+        return summary
+
+    def push_played(self, observations: dict[str, np.ndarray], rewards: np.ndarray, terminated: bool,
+                    truncated: bool) -> None:
+        disc = step_discount(self.config.gamma, env_time_step(self.env), ego_v_pref({"ego": observations["ego"][0]}))
+        self.memory.push_episode(observations, rewards, self.episode_end_is_terminal(terminated, truncated), disc)
 
     def episode_end_is_terminal(self, terminated: bool, truncated: bool) -> bool:
         """Whether the last transition of an episode stops the bootstrap (see RLConfig.timeout_terminal)."""
@@ -234,20 +263,29 @@ class RLTrainer:
 
     def refresh_td_targets(self) -> int:
         """Compute the TD targets of every slot whose cached one is stale (new transition, or the
-        target network changed); returns how many were computed."""
+        target network changed); returns how many were computed. A terminal step needs no V(s'); the
+        next state of the others is mostly the following slot's stored state, whose features are
+        gathered (:meth:`ReplayMemory.next_state_slots`), the rest are featurised from the raw s'."""
         mem = self.memory
         n = len(mem)
         stale = np.flatnonzero(self._td_stamp[:n] != mem.stamp[:n])
-        for a in range(0, stale.size, self.TD_CHUNK):
-            chunk = stale[a:a + self.TD_CHUNK]
-            with torch.inference_mode():
-                v_next, _ = self.target_net(mem.next_features(chunk))
-            rows = torch.from_numpy(chunk)
-            reward = torch.from_numpy(mem.data["reward"][chunk])
-            discount = torch.from_numpy(mem.data["discount"][chunk])
-            live = torch.from_numpy(~mem.data["done"][chunk]).to(torch.float32)
-            self._td_target[rows] = reward + discount * v_next[..., 0] * live
-            self._td_stamp[chunk] = mem.stamp[chunk]
+        done = mem.data["done"][stale]
+        self._td_target[torch.from_numpy(stale[done])] = torch.from_numpy(mem.data["reward"][stale[done]])
+        live = stale[~done]
+        following = mem.next_state_slots(live)
+        linked = following >= 0
+        # (slots whose target is computed, what the target network reads for them)
+        parts = ((live[linked], lambda a, b: mem.features_batch(following[linked][a:b])),
+                 (live[~linked], lambda a, b: mem.next_features(live[~linked][a:b])))
+        for rows, next_state in parts:
+            for a in range(0, rows.size, self.TD_CHUNK):
+                chunk = rows[a:a + self.TD_CHUNK]
+                with torch.inference_mode():
+                    v_next, _ = self.target_net(next_state(a, a + self.TD_CHUNK))
+                reward = torch.from_numpy(mem.data["reward"][chunk])
+                discount = torch.from_numpy(mem.data["discount"][chunk])
+                self._td_target[torch.from_numpy(chunk)] = reward + discount * v_next[..., 0]
+        self._td_stamp[stale] = mem.stamp[stale]
         return int(stale.size)
 
     def optimize(self, batches: int | None = None) -> float:
@@ -265,8 +303,7 @@ class RLTrainer:
         for _ in range(n_batches):
             idx = torch.from_numpy(self.memory.sample_indices(cfg.batch_size, self.rng))
             target = self._td_target.index_select(0, idx)
-            values, _ = self.net(self.memory.features_batch(idx))
-            loss = nn.functional.mse_loss(values[..., 0], target)
+            loss = self.loss(self.memory.features_batch(idx), target)
             if not torch.isfinite(loss):
                 raise RLDivergedError(f"non-finite TD loss {float(loss.detach())} at RL episode {self.episode + 1}; the "
                                       f"network was not updated with it (last checkpoint kept)")
@@ -282,11 +319,15 @@ class RLTrainer:
         self._td_stamp[:] = 0  # every cached TD target is stale now
 
     def train_episode(self) -> dict[str, Any]:
-        """One RL episode: act, store, optimise, maybe refresh the target network, log."""
+        """One RL episode: act (here, or take it from the actor process), store, optimise, maybe refresh the
+        target network, log."""
         cfg = self.config
         eps = epsilon_at(cfg, self.episode)
         t0 = time.perf_counter()
-        summary = self.run_episode(eps, episode_seed(cfg.seed, self.episode, RL_STREAM))
+        if self.actor is None:
+            summary = self.run_episode(eps, episode_seed(cfg.seed, self.episode, RL_STREAM))
+        else:
+            summary = self._take_played_episode()
         t1 = time.perf_counter()
         loss = self.optimize()
         t2 = time.perf_counter()
@@ -298,6 +339,23 @@ class RLTrainer:
         self.history.append({k: (float(v) if not isinstance(v, str) else v) for k, v in row.items()})
         self._log()
         return row
+
+    def _submit(self, episode: int, weights: dict[str, torch.Tensor]) -> None:
+        cfg = self.config
+        self.actor.submit(episode, epsilon_at(cfg, episode), episode_seed(cfg.seed, episode, RL_STREAM), weights)
+
+    def _take_played_episode(self) -> dict[str, Any]:
+        """Episode ``self.episode`` from the actor process (asked for now if nothing is in flight: the first
+        episode, or a resumed run with the weights its checkpoint kept); the next one is asked for with the
+        current weights before this one is learned from, so both cores work."""
+        if self.actor.pending is None:
+            self._submit(self.episode, self._actor_weights or self.net.state_dict())
+        played = self.actor.result()
+        self._actor_weights = None
+        self.push_played(played.observations, played.rewards, played.terminated, played.truncated)
+        if self.episode + 1 < self.config.episodes:
+            self._submit(self.episode + 1, self.net.state_dict())
+        return played.summary
 
     def _log(self) -> None:
         every = max(1, self.config.log_every_episodes)
@@ -331,6 +389,8 @@ class RLTrainer:
                     "torch": torch.get_rng_state()},
             "memory": self.memory.state_dict(),
             "history": plain(self.history),
+            # the weights of the episode the actor process is playing: a resumed run asks again with them
+            "actor_weights": None if self.actor is None or self.actor.pending is None else self.actor.pending_weights,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -345,3 +405,4 @@ class RLTrainer:
         self.memory.load_state_dict(state["memory"])
         self._td_stamp[:] = 0
         self.history = list(state["history"])
+        self._actor_weights = state.get("actor_weights")

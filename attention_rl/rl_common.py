@@ -4,10 +4,11 @@ optimizer factory."""
 
 from __future__ import annotations
 
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 import torch
+from torch import Tensor, nn
 
 DEMO_STREAM = 1  # seed streams: demonstrations, RL episodes, evaluation never share scenes
 RL_STREAM = 2
@@ -61,3 +62,17 @@ def make_optimizer(params: Iterable[torch.nn.Parameter], name: str, lr: float, m
     if name == "sgd":
         return torch.optim.SGD(params, lr=lr, momentum=momentum, foreach=True)
     raise ValueError(f"optimizer must be 'adam' or 'sgd', got {name!r}")
+
+
+RegressionLoss = Callable[[Any, Tensor], Tensor]  # (features, target values) -> mean squared error
+
+
+def regression_loss(net: nn.Module, compiled: bool = False) -> RegressionLoss:
+    """The regression both learners minimise, MSE between ``net``'s values and the targets, as one function;
+    ``compiled`` runs it (forward and backward) through ``torch.compile``: the shapes are fixed for a given
+    crowd size, and fusing the small elementwise ops between the matmuls saves about a fifth of a
+    minibatch (bench.stage1). The first call compiles (tens of seconds; a C compiler must be on the PATH)."""
+    def loss(features: Any, target: Tensor) -> Tensor:
+        values, _ = net(features)
+        return nn.functional.mse_loss(values.reshape(target.shape), target)
+    return torch.compile(loss, dynamic=False) if compiled else loss  # one graph per batch shape

@@ -18,6 +18,7 @@ exported scorer (:mod:`attention_rl.outputs`) and the plots (:mod:`attention_rl.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import logging
 import time
@@ -32,6 +33,7 @@ from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.logger import Logger
 from tqdm.auto import tqdm
 
+from attention_rl.actor import EpisodeActor
 from attention_rl.artifacts import (
     ResumeError,
     atomic_torch_save,
@@ -230,23 +232,31 @@ def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: V
     every_ckpt = max(1, cfg.checkpoint_every_episodes or settings.eval_every)
     progress = tqdm(total=cfg.episodes, initial=trainer.episode, desc="RL episodes", unit="ep",
                     mininterval=2.0, dynamic_ncols=True)
-    while trainer.episode < cfg.episodes:
-        try:
-            row = trainer.train_episode()
-        except RLDivergedError as exc:
-            # optimize() stopped before the diverged step: rl.pt is still the last good checkpoint
-            raise RLDivergedError(f"{exc}; last good checkpoint: "
-                                  f"{rl_ckpt if rl_ckpt.exists() else '(none yet)'}") from exc
-        progress.update(1)
-        progress.set_postfix(event=row["event"], eps=f"{row['epsilon']:.2f}", loss=f"{row['loss']:.4f}",
-                             refresh=False)
-        if trainer.episode % settings.eval_every == 0 or trainer.episode == cfg.episodes:
-            validate(settings, eval_env, net, trainer, validations, ckpt_dir, logger)
-            save()
-        elif trainer.episode % every_ckpt == 0:
-            save()
-    progress.close()
-    save()
+    if cfg.actor_process and trainer.episode < cfg.episodes:
+        trainer.actor = EpisodeActor(functools.partial(make_env, settings), functools.partial(make_network, settings),
+                                     cfg)
+    try:
+        while trainer.episode < cfg.episodes:
+            try:
+                row = trainer.train_episode()
+            except RLDivergedError as exc:
+                # optimize() stopped before the diverged step: rl.pt is still the last good checkpoint
+                raise RLDivergedError(f"{exc}; last good checkpoint: "
+                                      f"{rl_ckpt if rl_ckpt.exists() else '(none yet)'}") from exc
+            progress.update(1)
+            progress.set_postfix(event=row["event"], eps=f"{row['epsilon']:.2f}", loss=f"{row['loss']:.4f}",
+                                 refresh=False)
+            if trainer.episode % settings.eval_every == 0 or trainer.episode == cfg.episodes:
+                validate(settings, eval_env, net, trainer, validations, ckpt_dir, logger)
+                save()
+            elif trainer.episode % every_ckpt == 0:
+                save()
+        save()
+    finally:
+        progress.close()
+        if trainer.actor is not None:
+            trainer.actor.close()
+            trainer.actor = None
     return trainer, validations
 
 

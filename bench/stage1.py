@@ -17,18 +17,20 @@ average is printed beside the figures (and decision CPU time beside its wall tim
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import time
 
 import numpy as np
 import torch
 
+from attention_rl.actor import EpisodeActor
 from attention_rl.evaluate import EvalConfig, eval_seeds, greedy_policy, orca_policy, run_episodes
 from attention_rl.imitation import ImitationConfig, collect_demonstrations, imitation_epoch
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
 from attention_rl.rl import RLConfig, RLTrainer
-from attention_rl.rl_common import make_optimizer
+from attention_rl.rl_common import make_optimizer, regression_loss
 from bench.decision import measure_decision_ms
 from crowdenv.env import CrowdEnv
 
@@ -38,8 +40,9 @@ CROWDNAV_DECISION_MS = 95.0  # the issue author's measurement of CrowdNav (SARL,
 CROWDNAV_RUN_CPU_HOURS = (13.0, 26.0)
 
 
-def _paper_scale() -> dict[str, int]:
+def _paper_scale(batches: int | None) -> dict[str, int]:
     il, rl = ImitationConfig(), RLConfig()
+    rl.batches_per_episode = rl.batches_per_episode if batches is None else batches
     return {"demo_episodes": il.episodes, "epochs": il.epochs, "il_batch": il.batch_size,
             "rl_episodes": rl.episodes, "batches": rl.batches_per_episode, "rl_batch": rl.batch_size,
             "capacity": rl.capacity, "target_every": rl.target_update_episodes,
@@ -53,10 +56,16 @@ def main() -> None:
     ap.add_argument("--eval-episodes", type=int, default=5)
     ap.add_argument("--decision-repeats", type=int, default=500)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--batches", type=int, default=None,
+                    help="TD minibatches per RL episode (default: algo.rl.batches_per_episode's default)")
+    ap.add_argument("--compile", action=argparse.BooleanOptionalAction, default=False,
+                    help="the regression through torch.compile (algo.rl.compile, algo.imitation.compile)")
+    ap.add_argument("--actor-process", action=argparse.BooleanOptionalAction, default=True,
+                    help="project the RL phase with the episodes played beside the learner (default)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    paper = _paper_scale()
+    paper = _paper_scale(args.batches)
     load0 = os.getloadavg()
     print(f"load average at start (1, 5, 15 min): {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} "
           f"on {os.cpu_count()} CPUs; torch threads {torch.get_num_threads()} "
@@ -85,9 +94,10 @@ def main() -> None:
 
     # imitation epoch, extrapolated
     opt = make_optimizer(net.parameters(), "adam", 0.01)
-    imitation_epoch(net, mem, opt, paper["il_batch"], np.random.default_rng(0), net.spec)  # warm-up
+    loss_fn = regression_loss(net, args.compile)
+    imitation_epoch(net, mem, opt, paper["il_batch"], np.random.default_rng(0), net.spec, loss_fn)  # warm-up
     t0 = time.perf_counter()
-    imitation_epoch(net, mem, opt, paper["il_batch"], np.random.default_rng(1), net.spec)
+    imitation_epoch(net, mem, opt, paper["il_batch"], np.random.default_rng(1), net.spec, loss_fn)
     il_batch_s = (time.perf_counter() - t0) / np.ceil(len(mem) / paper["il_batch"])
     epoch_states = states_per_demo * paper["demo_episodes"]
     epoch_s = il_batch_s * np.ceil(epoch_states / paper["il_batch"])
@@ -96,7 +106,7 @@ def main() -> None:
           f"(measured on {len(mem)} states)")
 
     # RL episodes after a warm memory
-    cfg = RLConfig(seed=0)
+    cfg = RLConfig(seed=0, batches_per_episode=paper["batches"], compile=args.compile)
     trainer = RLTrainer(env, net, cfg, memory=mem)
     trainer.update_target()
     trainer.train_episode()  # warm-up (also the first full TD-target refresh)
@@ -120,6 +130,21 @@ def main() -> None:
           f"{refresh_full_s:.2f} s for a full memory of {paper['capacity']}, every {paper['target_every']} "
           f"episodes; RL episode incl. its share: {rl_ep_s:.3f} s")
 
+    # the same with the episodes played by the actor process beside the learner (algo.rl.actor_process)
+    trainer.actor = EpisodeActor(functools.partial(CrowdEnv, human_num=5), ValueNetwork, cfg)
+    try:
+        trainer.train_episode()  # the actor's start-up
+        w0 = time.perf_counter()
+        piped = [trainer.train_episode() for _ in range(args.rl_episodes)]
+        piped_s = (time.perf_counter() - w0) / args.rl_episodes
+    finally:
+        trainer.actor.close()
+        trainer.actor = None
+    wait = np.array([r["seconds_act"] for r in piped])
+    rl_ep_piped_s = piped_s + refresh_full_s / paper["target_every"]
+    print(f"  with the actor process: {piped_s:.3f} s per episode (the learner waited {wait.mean():.3f} s of it "
+          f"for the actor); incl. the refresh's share: {rl_ep_piped_s:.3f} s")
+
     # evaluation episodes (greedy policy, ORCA)
     seeds = eval_seeds(EvalConfig(episodes=args.eval_episodes, seed=99))
     t0 = time.perf_counter()
@@ -135,7 +160,7 @@ def main() -> None:
     parts = {
         "IL collect": paper["demo_episodes"] * demo_s,
         "IL epochs": paper["epochs"] * epoch_s,
-        "RL episodes": paper["rl_episodes"] * rl_ep_s,
+        "RL episodes": paper["rl_episodes"] * (rl_ep_piped_s if args.actor_process else rl_ep_s),
         "validation": n_val * paper["val_episodes"] * greedy_ep_s,
         "test": paper["test_episodes"] * (greedy_ep_s + orca_ep_s),
     }

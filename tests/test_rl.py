@@ -306,6 +306,35 @@ def test_stored_features_and_cached_td_targets_match_recomputation():
     assert torch.equal(clone.features_batch(idx).maps, stored.maps)
 
 
+def test_next_state_links_follow_episodes_and_break_where_a_slot_is_rewritten():
+    """next_state_slots links a transition to the slot that stores its next state: every step of an episode but
+    its last; nothing across episodes, and nothing once the ring has overwritten the following slot. The
+    TD-target refresh reads those slots' features, so its targets still equal featurising every raw s'."""
+    trainer = make_trainer(capacity=300)
+    mem = trainer.memory
+    lengths = []
+    while mem._writes < 450:  # the ring wraps
+        before = mem._writes
+        trainer.train_episode()
+        lengths.append(mem._writes - before)
+    slots = np.arange(len(mem))
+    links = mem.next_state_slots(slots)
+    ends = set((np.cumsum(lengths) - 1) % mem.capacity)  # each episode's last slot
+    newest = (mem.position - 1) % mem.capacity
+    for i, j in zip(slots, links):
+        if i in ends or i == newest:
+            assert j == -1, i
+        else:
+            assert j == (i + 1) % mem.capacity, i
+            for k in ("ego", "humans", "mask"):
+                assert np.array_equal(mem.data["next_" + k][i], mem.data[k][j])
+    assert (links >= 0).sum() == len(mem) - sum(1 for i in slots if i in ends)
+    trainer.update_target()
+    trainer.refresh_td_targets()
+    b = mem.batch(slots)
+    assert torch.allclose(trainer._td_target[:len(mem)], td_targets(trainer.target_net, b), atol=1e-6)
+
+
 def test_shared_humans_features_match_general_path():
     from attention_rl.features import FeatureSpec
     from attention_rl.obs import shared_humans_features
@@ -335,3 +364,24 @@ def test_timeout_ends_bootstrap_only_when_configured(timeout_terminal):
     assert summary["event"] == "timeout" and summary["steps"] == 4
     done = trainer.memory.data["done"][: len(trainer.memory)]
     assert done.tolist() == [False, False, False, timeout_terminal]
+
+
+def test_the_compiled_regression_is_the_eager_one():
+    """algo.rl.compile / algo.imitation.compile: the same loss and gradients as the eager regression (to
+    float round-off: the compiled kernels fuse and reorder the elementwise work)."""
+    from attention_rl.rl_common import regression_loss
+
+    trainer = make_trainer()
+    trainer.train_episode()
+    features = trainer.memory.features_batch(np.arange(min(32, len(trainer.memory))))
+    target = torch.linspace(-1.0, 1.0, features.pair_mask.shape[0])
+    grads = []
+    for compiled in (False, True):
+        trainer.net.zero_grad()
+        loss = regression_loss(trainer.net, compiled)(features, target)
+        loss.backward()
+        grads.append((loss.detach(), [p.grad.clone() for p in trainer.net.parameters()]))
+    (eager, eager_grads), (fast, fast_grads) = grads
+    assert torch.allclose(eager, fast, rtol=1e-5, atol=1e-7)
+    for a, b in zip(eager_grads, fast_grads):
+        assert torch.allclose(a, b, rtol=1e-4, atol=1e-6)

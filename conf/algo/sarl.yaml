@@ -16,7 +16,8 @@ rl:
   momentum: 0.9
   gamma: 0.9
   capacity: 100000
-  batches_per_episode: 100
+  batches_per_episode: 15  # CrowdNav: 100; 15 fits the paper-scale run into 30 minutes on 2 cores (issue 24,
+  #                          the test figures in README; the learner is compute-bound: bench.stage1)
   batch_size: 100
   target_update_episodes: 50
   mask_terminal_lookahead: true
@@ -24,3 +25,6 @@ rl:
   log_every_episodes: 10
   checkpoint_every_episodes: 100
   torch_threads: 1
+  actor_process: true   # episodes played in a process beside the learner (attention_rl.actor: both cores work)
+  compile: true         # the TD regression through torch.compile (rl_common.regression_loss; ~30 s to compile,
+  #                       then ~30 % less per minibatch; needs a C compiler, as a fresh machine has)

@@ -8,3 +8,5 @@ momentum: 0.9
 batch_size: 100
 gamma: 0.9
 log_every_epochs: 1
+compile: true         # the regression through torch.compile (rl_common.regression_loss; compiles first)
+torch_threads: 2      # the imitation epochs run alone: both cores (0 = the run's num_threads)

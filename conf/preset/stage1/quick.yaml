@@ -5,6 +5,8 @@ algo:
   imitation:
     episodes: 60
     epochs: 10
+    compile: false      # compiling costs more than it saves on a schedule this short
+    torch_threads: 0    # the run's num_threads
 eval:
   every_episodes: 20
   val_episodes: 10

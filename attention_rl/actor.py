@@ -1,0 +1,123 @@
+"""RL episodes played in a process of their own, beside the learner (``algo.rl.actor_process``).
+
+SARL's learner spends its core on TD minibatches; playing an episode (ORCA humans, 81-action
+look-ahead decisions) is a fifth of the work. With an actor process the two overlap on the two cores:
+while the learner optimises after episode e, the actor plays episode e + 1 with the weights the learner
+had when episode e landed (the only difference from the sequential loop: a one-episode lag, harmless
+for an off-policy learner with a replay memory of 100,000 transitions).
+
+It stays deterministic: each episode's scene comes from its env seed and its epsilon-greedy draws from
+a generator seeded by (run seed, episode), never from process timing; the learner always waits for
+the episode it asked for. A checkpoint keeps the weights of the request in flight, so a resumed run
+asks for the same episode with the same weights.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+import torch
+
+ACT_STREAM = 5  # seed stream of the actor's epsilon-greedy draws (rl_common's streams are 1-4)
+
+
+@dataclass
+class PlayedEpisode:
+    """One episode as the learner stores it: T + 1 observations (stacked), T rewards, how it ended."""
+
+    episode: int
+    observations: dict[str, np.ndarray]
+    rewards: np.ndarray
+    terminated: bool
+    truncated: bool
+    summary: dict[str, Any]
+
+
+def act_rng(seed: int, episode: int) -> np.random.Generator:
+    """The epsilon-greedy generator of one episode: (run seed, stream, episode) only."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), ACT_STREAM, int(episode)]))
+
+
+def _serve(connection: Any, make_env: Callable[[], Any], make_net: Callable[[], torch.nn.Module],
+           config: Any) -> None:
+    """The actor process: build the env and a network once, then play what is asked until told to stop."""
+    from attention_rl.rl import play_episode  # the child imports the learner's own code
+
+    torch.set_num_threads(1)
+    try:
+        env, net, setup_error = make_env(), make_net().eval(), None
+    except Exception as exc:  # noqa: BLE001 - answered to every request, the learner raises it
+        setup_error = exc
+    while True:
+        try:
+            request = connection.recv()
+        except EOFError:  # the learner is gone (killed): nothing left to play for
+            return
+        if request is None:
+            return
+        episode, epsilon, env_seed, weights = request
+        try:
+            if setup_error is not None:
+                raise setup_error
+            net.load_state_dict(weights)
+            played = play_episode(env, net, config, epsilon, env_seed, act_rng(config.seed, episode))
+            connection.send(PlayedEpisode(episode, *played))
+        except Exception as exc:  # noqa: BLE001 - sent to the learner, which raises it with context
+            connection.send(exc)
+
+
+class EpisodeActor:
+    """The learner's handle on the actor process: ``submit`` an episode, later take its ``result``.
+
+    ``make_env`` and ``make_net`` must be picklable (the process is spawned: it shares no torch threads
+    or locks with the learner) and build the learner's env and network architecture."""
+
+    def __init__(self, make_env: Callable[[], Any], make_net: Callable[[], torch.nn.Module], config: Any) -> None:
+        context = mp.get_context("spawn")
+        self._connection, child = context.Pipe()
+        self._process = context.Process(target=_serve, args=(child, make_env, make_net, config), daemon=True,
+                                        name="rl-actor")
+        self._process.start()
+        child.close()
+        self.pending: int | None = None  # the episode in flight
+        self.pending_weights: dict[str, torch.Tensor] | None = None
+
+    def submit(self, episode: int, epsilon: float, env_seed: int, weights: dict[str, torch.Tensor]) -> None:
+        if self.pending is not None:
+            raise RuntimeError(f"the actor is still playing episode {self.pending}")
+        weights = {k: v.detach().clone() for k, v in weights.items()}
+        self._connection.send((int(episode), float(epsilon), int(env_seed), weights))
+        self.pending, self.pending_weights = int(episode), weights
+
+    def result(self) -> PlayedEpisode:
+        """The episode in flight, waiting for it; the actor's failure raised here, naming the episode."""
+        if self.pending is None:
+            raise RuntimeError("no episode was submitted to the actor")
+        episode, self.pending, self.pending_weights = self.pending, None, None
+        try:
+            answer = self._connection.recv()
+        except EOFError as exc:
+            raise RuntimeError(f"the actor process died while playing RL episode {episode + 1} "
+                               f"(exit code {self._process.exitcode})") from exc
+        if isinstance(answer, BaseException):
+            raise RuntimeError(f"the actor process failed on RL episode {episode + 1}: "
+                               f"{type(answer).__name__}: {answer}") from answer
+        if answer.episode != episode:
+            raise RuntimeError(f"the actor answered episode {answer.episode}, asked for {episode}")
+        return answer
+
+    def close(self) -> None:
+        if self._process.is_alive():
+            try:
+                if self.pending is not None and self._connection.poll(30):
+                    self._connection.recv()  # let it finish the episode rather than kill it mid-step
+                self._connection.send(None)
+            except (BrokenPipeError, EOFError, OSError):
+                pass
+            self._process.join(timeout=10)
+        if self._process.is_alive():
+            self._process.terminate()
+        self._connection.close()
