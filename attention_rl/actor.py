@@ -44,11 +44,13 @@ def act_rng(seed: int, episode: int) -> np.random.Generator:
 def _serve(connection: Any, make_env: Callable[[], Any], make_net: Callable[[], torch.nn.Module],
            config: Any) -> None:
     """The actor process: build the env and a network once, then play what is asked until told to stop."""
-    from attention_rl.rl import play_episode  # the child imports the learner's own code
+    from attention_rl.rl import compile_decisions, play_episode  # the child imports the learner's own code
 
     torch.set_num_threads(1)
     try:
         env, net, setup_error = make_env(), make_net().eval(), None
+        if getattr(config, "compile", False):
+            compile_decisions(net)
     except Exception as exc:  # noqa: BLE001 - answered to every request, the learner raises it
         setup_error = exc
     while True:

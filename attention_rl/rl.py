@@ -14,8 +14,9 @@ import copy
 import dataclasses
 import os
 import time
+import weakref
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -80,7 +81,8 @@ class RLConfig:
     # play the episodes in a process of their own beside the learner (attention_rl.actor): both cores work,
     # episode e + 1 is played with the weights of before episode e's minibatches (a one-episode lag)
     actor_process: bool = False
-    compile: bool = False  # the TD regression through torch.compile (rl_common.regression_loss)
+    compile: bool = False  # the TD regression and the greedy decisions through torch.compile (regression_loss,
+    #                        compile_decisions)
 
     def __post_init__(self) -> None:
         require_int(self, ("episodes", "batch_size", "capacity", "target_update_episodes"))
@@ -132,12 +134,33 @@ def lookahead_features(next_obs: dict[str, np.ndarray], spec: FeatureSpec) -> Fe
     return observation_features(t_obs, spec, drop_absent=True).compact()
 
 
+# networks whose look-ahead values run compiled (compile_decisions); weak keys: a network's entry dies with it
+_COMPILED_DECISIONS: "weakref.WeakKeyDictionary[ValueNetwork, Callable[[Tensor, Tensor], Tensor]]" = \
+    weakref.WeakKeyDictionary()
+
+
+def compile_decisions(net: ValueNetwork) -> None:
+    """Run ``net``'s greedy decisions (the features of the A look-ahead states among the same humans, then the
+    values) through ``torch.compile``: one graph per crowd size, ~half the eager cost of a decision. The
+    network's weights may change afterwards (the compiled graph reads them); the first decision compiles."""
+    def values(ego: Tensor, humans: Tensor) -> Tensor:
+        present = torch.ones(humans.shape[0], dtype=torch.bool)
+        return net(shared_humans_features(ego, humans, present, net.spec))[0][..., 0]
+    _COMPILED_DECISIONS[net] = torch.compile(values, dynamic=False)
+
+
 def decision_values(net: ValueNetwork, next_obs: dict[str, np.ndarray], rewards: np.ndarray,
                     terminated: np.ndarray, discount: float, mask_terminal: bool = True) -> np.ndarray:
     """(A,) r + discount * V(s') of look-ahead states, one forward pass (V(s') := 0 where terminal)."""
+    compiled = _COMPILED_DECISIONS.get(net)
+    humans, mask = np.asarray(next_obs["humans"]), np.asarray(next_obs["mask"])
     with torch.inference_mode():
-        values, _ = net(lookahead_features(next_obs, net.spec))
-    v = values[..., 0].numpy().astype(np.float64)
+        if compiled is not None and humans.shape[0] and (humans == humans[:1]).all() and (mask == mask[:1]).all():
+            present = torch.from_numpy(humans[0][mask[0].astype(bool)]).to(torch.float32)
+            values = compiled(torch.as_tensor(np.asarray(next_obs["ego"]), dtype=torch.float32), present)
+        else:
+            values = net(lookahead_features(next_obs, net.spec))[0][..., 0]
+    v = values.numpy().astype(np.float64)
     if mask_terminal:
         v = np.where(np.asarray(terminated, bool), 0.0, v)
     return np.asarray(rewards, np.float64) + discount * v

@@ -49,7 +49,7 @@ from attention_rl.features import FeatureSpec
 from attention_rl.imitation import ImitationConfig, run_imitation
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
-from attention_rl.rl import RLConfig, RLDivergedError, RLTrainer, epsilon_at, make_logger
+from attention_rl.rl import RLConfig, RLDivergedError, RLTrainer, compile_decisions, epsilon_at, make_logger
 from attention_rl.sb3_dqn import (
     action_agreement,
     collect_lookahead_targets,
@@ -59,6 +59,7 @@ from attention_rl.sb3_dqn import (
     make_dqn,
 )
 from crowdenv.env import CrowdEnv, EnvConfig
+from crowdenv.replay import make_env as make_crowd_env
 
 log = logging.getLogger("stage1")
 
@@ -126,7 +127,8 @@ def schedule_of(settings: Stage1Settings) -> dict[str, int]:
 
 
 def make_env(settings: Stage1Settings, render: bool = False) -> CrowdEnv:
-    return CrowdEnv(dataclasses.replace(settings.env), render_mode="rgb_array" if render else None)
+    """The run's env: CrowdNav's scenarios, or recorded pedestrians (env=replay, crowdenv.replay)."""
+    return make_crowd_env(settings.env, render_mode="rgb_array" if render else None)
 
 
 def make_network(settings: Stage1Settings) -> ValueNetwork:
@@ -209,6 +211,8 @@ def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: V
     validation records. A non-finite TD loss raises RLDivergedError with rl.pt still the last good one."""
     cfg = settings.rl
     trainer = RLTrainer(env, net, cfg, memory=memory, logger=logger)
+    if cfg.compile:
+        compile_decisions(net)  # validation and the test episodes decide through it too
     rl_ckpt = ckpt_dir / "rl.pt"
     validation_path = run_dir / "validation.csv"
     validations: list[dict[str, Any]] = []

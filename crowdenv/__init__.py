@@ -1,6 +1,7 @@
 """Crowd simulation: ORCA humans, a pymunk world, CrowdNav scenarios and a Gymnasium env.
 
-Importing the package registers ``crowdenv/CircleCrossing-v0`` and ``crowdenv/SquareCrossing-v0``
+Importing the package registers ``crowdenv/CircleCrossing-v0``, ``crowdenv/SquareCrossing-v0`` and
+``crowdenv/Replay-v0`` (recorded pedestrians, :mod:`crowdenv.replay`)
 (``gymnasium.make(id, **EnvConfig fields)``); the env module itself is imported lazily so that
 ``import crowdenv`` stays cheap.
 """
@@ -12,11 +13,13 @@ import gymnasium
 ENV_IDS = {
     "crowdenv/CircleCrossing-v0": "circle_crossing",
     "crowdenv/SquareCrossing-v0": "square_crossing",
+    "crowdenv/Replay-v0": "replay",
 }
 
 for _env_id, _scenario in ENV_IDS.items():
     if _env_id not in gymnasium.registry:
-        gymnasium.register(id=_env_id, entry_point="crowdenv.env:CrowdEnv", kwargs={"scenario": _scenario})
+        _entry = "crowdenv.replay:ReplayEnv" if _scenario == "replay" else "crowdenv.env:CrowdEnv"
+        gymnasium.register(id=_env_id, entry_point=_entry, kwargs={"scenario": _scenario})
 
 __all__ = ["CrowdEnv", "EnvConfig", "save_episode", "ENV_IDS"]
 

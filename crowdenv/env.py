@@ -30,7 +30,9 @@ import numpy as np
 from gymnasium import spaces
 
 from attention_rl.obs_layout import EGO_DIM, EGO_GOAL, EGO_THETA, EGO_V_PREF, HUMAN_DIM, POS, RADIUS, VEL
+from crowdenv.crowds import CrowdConfig, style_crowd
 from crowdenv.orca import OrcaParams, orca_velocities, prepare_obstacles
+from crowdenv.recordings import ReplayConfig
 from crowdenv.scenarios import (
     SCENARIOS,
     Placed,
@@ -43,6 +45,7 @@ from crowdenv.scenarios import (
 from crowdenv.world import World, normalize_walls
 
 KINEMATICS = ("holonomic", "unicycle")
+REPLAY_SCENARIO = "replay"  # recorded pedestrians (crowdenv.replay.ReplayEnv), not a spawn generator
 LOOKAHEAD_HUMANS = ("orca", "constant_velocity")
 # The observation vectors are laid out by attention_rl.obs_layout (EGO_DIM, POS, ...), the one copy the
 # readers in attention_rl use as well (a leaf module: it pulls in neither torch nor the rest of attention_rl).
@@ -121,10 +124,27 @@ class EnvConfig:
     walls: list = field(default_factory=list)
     max_spawn_attempts: int = 1000
     render_size: int = 480  # pixels of the square rgb_array frame
+    replay: ReplayConfig = field(default_factory=ReplayConfig)  # scenario=replay only (crowdenv.replay)
+    crowd: CrowdConfig = field(default_factory=CrowdConfig)  # recorded speeds, standing, groups (crowdenv.crowds)
 
     def __post_init__(self) -> None:
-        if self.scenario not in SCENARIOS:
-            raise ValueError(f"EnvConfig.scenario must be one of {sorted(SCENARIOS)}, got {self.scenario!r}")
+        if self.scenario not in (*SCENARIOS, REPLAY_SCENARIO):
+            raise ValueError(f"EnvConfig.scenario must be one of {sorted([*SCENARIOS, REPLAY_SCENARIO])}, "
+                             f"got {self.scenario!r}")
+        if isinstance(self.crowd, Mapping):
+            unknown = set(self.crowd) - {f.name for f in fields(CrowdConfig)}
+            if unknown:
+                raise ValueError(f"EnvConfig.crowd has unknown keys {sorted(unknown)}")
+            self.crowd = CrowdConfig(**dict(self.crowd))
+        elif not isinstance(self.crowd, CrowdConfig):
+            raise ValueError(f"EnvConfig.crowd must be a CrowdConfig or a dict, got {self.crowd!r}")
+        if isinstance(self.replay, Mapping):
+            unknown = set(self.replay) - {f.name for f in fields(ReplayConfig)}
+            if unknown:
+                raise ValueError(f"EnvConfig.replay has unknown keys {sorted(unknown)}")
+            self.replay = ReplayConfig(**dict(self.replay))
+        elif not isinstance(self.replay, ReplayConfig):
+            raise ValueError(f"EnvConfig.replay must be a ReplayConfig or a dict, got {self.replay!r}")
         if self.kinematics not in KINEMATICS:
             raise ValueError(
                 f"EnvConfig.kinematics must be one of {list(KINEMATICS)}, got {self.kinematics!r}")
@@ -145,7 +165,7 @@ class EnvConfig:
         else:
             self.human_num = _check_int("human_num", self.human_num, 0)
         self.max_humans = _check_int("max_humans", self.max_humans, 1)
-        if self.max_humans < self.max_human_num:
+        if self.max_humans < self.max_human_num and self.scenario != REPLAY_SCENARIO:  # replay: its recordings
             raise ValueError(
                 f"EnvConfig.max_humans={self.max_humans} is smaller than human_num={self.human_num}; "
                 "raise max_humans (the observation's padding size)"
@@ -191,6 +211,8 @@ class EnvConfig:
         """Plain types only (for logs and YAML)."""
         d = asdict(self)
         d["orca"] = asdict(self.orca)
+        d["replay"] = asdict(self.replay)
+        d["crowd"] = asdict(self.crowd)
         return d
 
 
@@ -310,6 +332,9 @@ class CrowdEnv(gymnasium.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        if config.scenario == REPLAY_SCENARIO and not getattr(type(self), "REPLAYS", False):
+            raise ValueError("scenario='replay' is crowdenv.replay.ReplayEnv's (gymnasium id crowdenv/Replay-v0, "
+                             "crowdenv.replay.make_env)")
         self.config = config
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / config.time_step}
@@ -458,6 +483,14 @@ class CrowdEnv(gymnasium.Env):
         placed = Placed(ego_p[None].copy(), ego_g[None].copy(), np.array([cfg.ego_radius]))
         wall_ok = self.world.clear_of_walls if self.world.walls else None
         hp, hg = spawn_humans(cfg.scenario, rng, hr, hvp, placed, self._spawn_spec, wall_ok)
+        if cfg.crowd.styles:
+            def clear(points: np.ndarray, radius: float, skip: np.ndarray) -> np.ndarray:
+                keep = np.setdiff1d(np.arange(n), skip)
+                others = np.vstack([ego_p, ego_g, hp[keep], hg[keep]])
+                need = radius + np.concatenate([[cfg.ego_radius] * 2, hr[keep], hr[keep]]) + 0.05
+                ok = (np.linalg.norm(points[:, None] - others[None], axis=-1) >= need[None]).all(axis=1)
+                return ok & wall_ok(points, np.full(len(points), radius)) if wall_ok is not None else ok
+            hp, hg, hvp = style_crowd(rng, hp, hg, hvp, hr, cfg.crowd, clear)
         return hp, hg, np.zeros((n, 2)), hr, hvp
 
     # ------------------------------------------------------------------ actions
@@ -549,8 +582,10 @@ class CrowdEnv(gymnasium.Env):
         return v[0].copy()
 
     # ------------------------------------------------------------------ outcomes
-    def _outcomes(self, ego_v: np.ndarray, human_v: np.ndarray) -> dict[str, np.ndarray]:
-        """Reward, flags and separation (A,) of A candidate ego velocities against humans' human_v."""
+    def _outcomes(self, ego_v: np.ndarray, human_v: np.ndarray, counted: np.ndarray | None = None
+                  ) -> dict[str, np.ndarray]:
+        """Reward, flags and separation (A,) of A candidate ego velocities against humans' human_v; only the
+        ``counted`` humans (all when None) can collide or cause discomfort (the replay's absent ones cannot)."""
         cfg, w = self.config, self.world
         dt = cfg.time_step
         ego_p = w.positions[0]
@@ -559,7 +594,9 @@ class CrowdEnv(gymnasium.Env):
             rel_p = w.positions[1:] - ego_p  # (n, 2)
             rel_d = (human_v[None, :, :] - ego_v[:, None, :]) * dt  # (A, n, 2)
             clearance = segment_clearance(rel_p[None], rel_d) - (w.radii[1:] + cfg.ego_radius)[None]
-            dmin = clearance.min(axis=1)
+            if counted is not None:
+                clearance = np.where(counted[None], clearance, np.inf)
+            dmin = clearance.min(axis=1) if clearance.shape[1] else np.full(len(ego_v), np.inf)
         else:
             dmin = np.full(len(ego_v), np.inf)
         hit_human = dmin < 0

@@ -151,6 +151,20 @@ class World:
         self.velocities = velocities.copy()
         return self.positions
 
+    def teleport(self, positions: np.ndarray, velocities: np.ndarray) -> None:
+        """Put every agent at ``positions`` with ``velocities`` (N, 2), without moving through the space: the
+        replay scenario's recorded humans, who enter, leave and follow their recording exactly."""
+        positions = np.asarray(positions, dtype=float)
+        velocities = np.asarray(velocities, dtype=float)
+        if positions.shape != (self.num_agents, 2) or velocities.shape != (self.num_agents, 2):
+            raise ValueError(f"positions and velocities must have shape {(self.num_agents, 2)}, got "
+                             f"{positions.shape} and {velocities.shape}")
+        for body, (x, y), (vx, vy) in zip(self._bodies, positions.tolist(), velocities.tolist()):
+            body.position = (x, y)
+            body.velocity = (vx, vy)
+        self.positions = positions.copy()
+        self.velocities = velocities.copy()
+
     def swept_wall_hits(self, starts: np.ndarray, ends: np.ndarray, radius: float) -> np.ndarray:
         """Whether a circle of ``radius`` moving from each start to each end touches a wall: (A,) bool.
 

@@ -385,3 +385,24 @@ def test_the_compiled_regression_is_the_eager_one():
     assert torch.allclose(eager, fast, rtol=1e-5, atol=1e-7)
     for a, b in zip(eager_grads, fast_grads):
         assert torch.allclose(a, b, rtol=1e-4, atol=1e-6)
+
+
+def test_compiled_decisions_are_the_eager_ones():
+    """algo.rl.compile also compiles the greedy decisions: the same look-ahead values to float round-off."""
+    from attention_rl.rl import _COMPILED_DECISIONS, compile_decisions
+
+    env = CrowdEnv(human_num=4)
+    torch.manual_seed(2)
+    net = ValueNetwork(**SMALL).eval()
+    obs, _ = env.reset(seed=1)
+    eager = [lookahead_q(env, net, obs, 0.9)]
+    compile_decisions(net)
+    compiled = [lookahead_q(env, net, obs, 0.9)]
+    for _ in range(3):
+        obs, *_ = env.step(int(np.argmax(compiled[-1])))
+        compiled.append(lookahead_q(env, net, obs, 0.9))
+        del _COMPILED_DECISIONS[net]
+        eager.append(lookahead_q(env, net, obs, 0.9))
+        compile_decisions(net)
+    for a, b in zip(eager, compiled):
+        assert np.allclose(a, b, rtol=1e-5, atol=1e-6)

@@ -1,0 +1,400 @@
+"""The replay scenario (``crowdenv/Replay-v0``, ``env=replay``): the ego among recorded pedestrians.
+
+CrowdNav's crowds are five ORCA humans walking at 1 m/s; ETH/UCY's are denser, slower, partly standing and
+grouped. Here each episode is a clip of one recording (:mod:`crowdenv.recordings`): the pedestrians present
+during the clip are the humans, at their recorded positions interpolated to the simulation step
+(``mode="replay"``: they do not react to anyone) or driven by our ORCA from their recorded start towards
+their recorded goal at their recorded speed (``mode="react"``; with ``react_distance`` each one replays until
+the ego first comes that near). People enter and leave as they did in the recording; the observation holds
+those present, the ``max_humans`` nearest the ego when there are more (``info["humans_dropped"]`` counts the
+rest). The ego is a robot crossing the scene (CrowdNav's start and goal) or one recorded pedestrian whose
+start and goal it takes over. Rewards, actions, the look-ahead and rendering are :class:`CrowdEnv`'s.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import replace
+
+import numpy as np
+
+from attention_rl.obs_layout import EGO_DIM, EGO_GOAL, EGO_THETA, EGO_V_PREF, HUMAN_DIM, POS, RADIUS, VEL
+from crowdenv.env import REPLAY_SCENARIO, CrowdEnv, EnvConfig, _pref_velocities
+from crowdenv.orca import orca_velocities_batched
+from crowdenv.recordings import Recording, load_recording
+
+PARK = np.array([1.0e5, 1.0e5])  # where absent humans wait: far from everyone (and 50 m from each other)
+PARK_SPACING = 50.0
+
+
+class ReplayEnv(CrowdEnv):
+    """:class:`CrowdEnv` whose humans come from recordings (module docstring); ``EnvConfig.replay`` sets it.
+
+    ``reset(seed=s)`` draws the recording (weighted by duration), the clip's start, the scene's turn and the
+    ego from the env's ``np_random``: one seed, one episode. ``reset(options={"recording": name, "start":
+    seconds})`` fixes the clip. Info adds ``recording``, ``clip_start`` (s), ``scene_origin`` and ``scene_angle``
+    (the episode's frame: a recording's point p is at rotate(p - scene_origin, scene_angle)), ``humans_present``
+    and ``humans_dropped``."""
+
+    _OPTION_KEYS = ("recording", "start")
+    REPLAYS = True  # CrowdEnv refuses scenario=replay for itself
+
+    def __init__(self, config: EnvConfig | Mapping | None = None, render_mode: str | None = None, **overrides):
+        if config is None or isinstance(config, Mapping):
+            overrides = {"scenario": REPLAY_SCENARIO, **overrides}
+        super().__init__(config, render_mode, **overrides)
+        if self.config.scenario != REPLAY_SCENARIO:
+            raise ValueError(f"ReplayEnv needs scenario={REPLAY_SCENARIO!r}, got {self.config.scenario!r}")
+        replay = self.config.replay
+        self.recordings: list[Recording] = [load_recording(name, replay.data_root) for name in replay.recordings]
+        self._clip_steps = self._num_steps_limit + 2  # positions at steps 0..S and one beyond (velocities)
+        for rec in self.recordings:
+            if not np.isfinite(rec.positions).any():
+                raise ValueError(f"replay recording {rec.name} holds no positions")
+        self._sched = np.zeros((self._clip_steps, 0, 2))
+        self._reacting = np.zeros(0, bool)
+        self._gone = np.zeros(0, bool)
+        self._present = np.zeros(0, bool)
+        self._next: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._clip: tuple[str, float, np.ndarray, float] = ("", 0.0, np.zeros(2), 0.0)
+        self._extent = self.config.circle_radius + 1.5
+        self._dropped = 0
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super(CrowdEnv, self).reset(seed=seed)  # gymnasium.Env.reset: seeds np_random
+        if seed is not None:
+            self.action_space.seed(seed)
+            self.observation_space.seed(seed)
+        options = dict(options or {})
+        unknown = set(options) - set(self._OPTION_KEYS)
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: {list(self._OPTION_KEYS)}")
+        cfg, replay, rng = self.config, self.config.replay, self.np_random
+        names = [r.name for r in self.recordings]
+        if "recording" in options and options["recording"] not in names:
+            raise ValueError(f"reset option recording={options['recording']!r} is not one of {names}")
+        for _ in range(replay.max_episode_draws):
+            episode = self._draw_clip(rng, options)
+            if episode is not None:
+                break
+        else:
+            raise ValueError(f"no usable replay clip in {replay.max_episode_draws} draws from {names} (ego "
+                             f"{replay.ego!r}: min_ego_travel={replay.min_ego_travel} m, min_ego_time="
+                             f"{replay.min_ego_time} s, and a start clear of everyone); relax them")
+        ego_p, ego_g, sched, self._clip = episode
+        n = sched.shape[1]
+        self._sched = sched
+        present = np.isfinite(sched[0, :, 0])
+        positions = np.where(present[:, None], sched[0], self._parked(n))
+        velocities = np.where(present[:, None], self._schedule_velocity(0, present), 0.0)
+        self.world.set_agents(np.vstack([ego_p[None], positions]), np.vstack([np.zeros((1, 2)), velocities]),
+                              np.concatenate([[cfg.ego_radius], np.full(n, cfg.human_radius)]))
+        self._ego_goal = ego_g
+        d = ego_g - ego_p
+        self._ego_theta = math.atan2(d[1], d[0]) % (2.0 * math.pi)
+        self._h_goal, self._h_vpref = self._recorded_goals_and_speeds(sched)
+        self._h_done = np.zeros(n, bool)
+        self._present = present
+        self._reacting = present & (replay.mode == "react") & (replay.react_distance is None)
+        self._gone = np.zeros(n, bool)
+        self._steps, self._next, self._next_human_v = 0, None, None
+        self._attention = None
+        self._started, self._done = True, False
+        extent = max(cfg.circle_radius + 1.5, float(np.nanmax(np.abs(sched[:-1]))) + 0.5 if n else 0.0)
+        if self._renderer is not None and abs(extent - self._extent) > 1e-9:
+            self._renderer.close()
+            self._renderer = None
+        self._extent = extent
+        obs = self._observation()
+        return obs, self._info("running", self._current_separation(), False, None)
+
+    def _draw_clip(self, rng: np.random.Generator, options: dict):
+        """(ego start, ego goal, schedule (S + 2, n, 2) in the episode's frame, (recording, start)) or None
+        when the drawn clip does not fit the ego's rules."""
+        cfg, replay = self.config, self.config.replay
+        if "recording" in options:
+            rec = next(r for r in self.recordings if r.name == options["recording"])
+        else:
+            weights = np.array([max(r.duration, cfg.time_step) for r in self.recordings])
+            rec = self.recordings[int(rng.choice(len(self.recordings), p=weights / weights.sum()))]
+        span = (self._clip_steps - 1) * cfg.time_step
+        latest = max(rec.duration - span, 0.0)
+        start = float(options["start"]) if "start" in options else float(rng.uniform(0.0, latest))
+        if not 0.0 <= start <= rec.duration:
+            raise ValueError(f"reset option start={start} is outside recording {rec.name} (0 to {rec.duration} s)")
+        clip = rec.at(start + cfg.time_step * np.arange(self._clip_steps))  # (S + 2, P, 2)
+        in_clip = np.isfinite(clip[:-1, :, 0]).any(axis=0)
+        clip = clip[:, in_clip]
+        angle = float(rng.uniform(0.0, 2.0 * math.pi)) if replay.rotate else 0.0
+        if replay.ego == "pedestrian":
+            chosen = self._pedestrian_ego(clip, rng)
+            if chosen is None:
+                return None
+            k, end = chosen
+            a, b = clip[0, k], clip[end, k]
+            centre = (a + b) / 2.0
+            crowd = np.delete(clip, k, axis=1)
+            ego_p, ego_g = _turn(a - centre, angle), _turn(b - centre, angle)
+            sched = _turn(crowd - centre, angle)
+        else:
+            now = clip[0][np.isfinite(clip[0, :, 0])]
+            centre = now.mean(axis=0) if len(now) else np.nanmean(clip.reshape(-1, 2), axis=0)
+            sched = _turn(clip - centre, angle)
+            ego_p = np.array([0.0, -cfg.circle_radius])
+            ego_g = np.array([0.0, cfg.circle_radius])
+        if not self._clear_start(ego_p, sched[0]):
+            return None
+        return ego_p, ego_g, sched, (rec.name, start, centre, angle)
+
+    def _pedestrian_ego(self, clip: np.ndarray, rng: np.random.Generator) -> tuple[int, int] | None:
+        """A recorded pedestrian present from the clip's start for at least min_ego_time without a gap who
+        walks at least min_ego_travel: (its column, its last step), drawn uniformly; None if nobody fits."""
+        replay, dt = self.config.replay, self.config.time_step
+        horizon = self._num_steps_limit
+        there = np.isfinite(clip[: horizon + 1, :, 0])  # (S + 1, P)
+        run = np.cumprod(there, axis=0).sum(axis=0)  # steps present without a gap from step 0
+        candidates = []
+        for k in np.flatnonzero(run * dt >= replay.min_ego_time):
+            end = int(run[k]) - 1
+            if np.linalg.norm(clip[end, k] - clip[0, k]) >= replay.min_ego_travel:
+                candidates.append((int(k), end))
+        if not candidates:
+            return None
+        return candidates[int(rng.integers(len(candidates)))]
+
+    def _clear_start(self, ego_p: np.ndarray, humans_now: np.ndarray) -> bool:
+        cfg = self.config
+        here = humans_now[np.isfinite(humans_now[:, 0])]
+        if not len(here):
+            return True
+        gap = np.linalg.norm(here - ego_p, axis=1) - cfg.human_radius - cfg.ego_radius
+        return bool(gap.min() > cfg.discomfort_dist)
+
+    def _recorded_goals_and_speeds(self, sched: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each human's last position in the clip (its goal when it reacts) and its mean recorded speed."""
+        dt = self.config.time_step
+        steps = sched[: self._num_steps_limit + 1]
+        there = np.isfinite(steps[:, :, 0])
+        last = there.shape[0] - 1 - np.argmax(there[::-1], axis=0)
+        n = sched.shape[1]
+        goals = steps[last, np.arange(n)]
+        moves = np.linalg.norm(np.diff(steps, axis=0), axis=-1)  # NaN where either end is absent
+        walked = np.nansum(moves, axis=0)
+        time_in = np.maximum(np.isfinite(moves).sum(axis=0), 1) * dt
+        return np.nan_to_num(goals), walked / time_in
+
+    # ------------------------------------------------------------------ humans
+    def _parked(self, n: int) -> np.ndarray:
+        return PARK + PARK_SPACING * np.stack([np.arange(n), np.zeros(n)], axis=1)
+
+    def _schedule_velocity(self, step: int, present: np.ndarray) -> np.ndarray:
+        """(n, 2) recorded velocity at ``step``: the backward difference, else the forward one, else 0."""
+        dt = self.config.time_step
+        here = self._sched[step]
+        back = (here - self._sched[step - 1]) / dt if step > 0 else np.full_like(here, np.nan)
+        ahead = (self._sched[step + 1] - here) / dt
+        v = np.where(np.isfinite(back), back, ahead)
+        return np.where(present[:, None] & np.isfinite(v), v, 0.0)
+
+    def _switching(self) -> np.ndarray:
+        """Replaying humans that start to react now: the ego has come within react_distance."""
+        replay = self.config.replay
+        if replay.mode != "react" or replay.react_distance is None:
+            return np.zeros_like(self._reacting)
+        gap = np.linalg.norm(self.world.positions[1:] - self.world.positions[0], axis=1)
+        return self._present & ~self._reacting & (gap < replay.react_distance)
+
+    def _next_humans(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Positions (n, 2) and velocities after the coming step, who is present then and who reacts then;
+        cached until the state changes (the look-ahead and the step share it).
+
+        Not reacting: at its recorded position if the recording has it then, else absent (``react`` without
+        ``react_distance``: a human that has not appeared yet appears at its recorded start and reacts from
+        then on). Reacting: one ORCA step among everyone present (the ego too when ``ego_visible``) towards its
+        recorded goal at its recorded speed; it leaves the scene on arriving."""
+        if self._next is not None:
+            return self._next
+        cfg, replay, w = self.config, self.config.replay, self.world
+        s, n = self._steps, self.num_humans
+        reacting = self._reacting | self._switching()
+        recorded = self._sched[s + 1]
+        replayed = np.isfinite(recorded[:, 0]) & ~reacting & ~self._gone
+        appearing_reacts = replay.mode == "react" and replay.react_distance is None
+        if appearing_reacts:  # only newcomers follow the recording: for one step, to their recorded start
+            replayed &= ~self._present
+        positions = np.where(replayed[:, None], recorded, self._parked(n))
+        velocities = np.where(replayed[:, None], self._schedule_velocity(s + 1, replayed), 0.0)
+        present_next = replayed.copy()
+        reacting_next = replayed & appearing_reacts
+        walkers = reacting & self._present
+        if walkers.any():
+            pref = np.zeros((n + 1, 2))
+            pref[1:] = _pref_velocities(w.positions[1:], self._h_goal, self._h_vpref)
+            max_speeds = np.concatenate([[cfg.ego_v_pref], self._h_vpref])
+            active = np.concatenate([[cfg.ego_visible], self._present])
+            v = orca_velocities_batched(w.positions[None], w.velocities[None], pref[None],
+                                        (w.radii + cfg.orca_radius_margin)[None], max_speeds[None], cfg.orca,
+                                        self._obstacles, active=active[None])[0, 1:]
+            moved = w.positions[1:] + v * cfg.time_step
+            stay = walkers & (np.linalg.norm(moved - self._h_goal, axis=1) >= w.radii[1:])
+            positions = np.where(stay[:, None], moved, positions)
+            velocities = np.where(stay[:, None], v, velocities)
+            present_next |= stay
+            reacting_next |= stay
+        self._next = (positions, velocities, present_next, reacting_next)
+        return self._next
+
+    # ------------------------------------------------------------------ stepping
+    def _advance(self, ego_v: np.ndarray, theta: float):
+        positions, velocities, present_next, reacting_next = self._next_humans()
+        reacting_now = self._reacting | self._switching()
+        counted = self._present & present_next
+        move = np.where(counted[:, None], (positions - self.world.positions[1:]) / self.config.time_step, 0.0)
+        out = self._outcomes(ego_v[None], move, counted)
+        ego_next = self.world.positions[0] + ego_v * self.config.time_step
+        self.world.step(np.vstack([ego_v[None], move]))
+        self.world.teleport(np.vstack([ego_next[None], positions]), np.vstack([ego_v[None], velocities]))
+        self._ego_theta = theta
+        self._steps += 1
+        self._gone |= reacting_now & self._present & ~present_next  # arrived at its recorded goal
+        self._present, self._reacting = present_next, reacting_next
+        self._next, self._next_human_v = None, None
+        collision, reached = bool(out["collision"][0]), bool(out["reached"][0])
+        terminated = collision or reached
+        truncated = (not terminated) and self._steps >= self._num_steps_limit
+        self._done = terminated or truncated
+        event = "collision" if collision else "success" if reached else "timeout" if truncated else "running"
+        obs = self._observation()
+        who = ("human" if out["hit_human"][0] else "wall") if collision else None
+        return obs, float(out["reward"][0]), terminated, truncated, self._info(
+            event, float(out["dmin"][0]), bool(out["discomfort"][0]), who)
+
+    def _info(self, event: str, separation: float, discomfort: bool, who: str | None) -> dict:
+        return {"event": event, "min_separation": separation, "time": self.time, "discomfort": discomfort,
+                "collision_with": who, "recording": self._clip[0], "clip_start": self._clip[1],
+                "scene_origin": self._clip[2].tolist(), "scene_angle": self._clip[3],
+                "humans_present": int(self._present.sum()), "humans_dropped": self._dropped}
+
+    def _current_separation(self) -> float:
+        if not self._present.any():
+            return math.inf
+        w = self.world
+        d = np.linalg.norm(w.positions[1:] - w.positions[0], axis=1) - w.radii[1:] - w.radii[0]
+        return float(d[self._present].min())
+
+    # ------------------------------------------------------------------ look-ahead and observation
+    def lookahead(self, actions=None) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+        """As :meth:`CrowdEnv.lookahead`: what :meth:`step` would return for each action, the humans'
+        move (recorded or ORCA) computed once for all of them."""
+        self._require_started()
+        cfg, w = self.config, self.world
+        acts = self._check_actions(actions)
+        ego_v, theta = self._action_moves(acts)
+        positions, velocities, present_next, _ = self._next_humans()
+        counted = self._present & present_next
+        move = np.where(counted[:, None], (positions - w.positions[1:]) / cfg.time_step, 0.0)
+        out = self._outcomes(ego_v, move, counted)
+        humans, mask, _ = self._pack(positions, velocities, present_next, w.positions[0])
+        a = len(acts)
+        ego = np.empty((a, EGO_DIM), dtype=np.float32)
+        ego[:, POS] = out["ends"]
+        ego[:, VEL] = ego_v
+        ego[:, RADIUS] = cfg.ego_radius
+        ego[:, EGO_GOAL] = self._ego_goal
+        ego[:, EGO_V_PREF] = cfg.ego_v_pref
+        ego[:, EGO_THETA] = theta
+        obs = {"ego": ego, "humans": np.repeat(humans[None], a, axis=0), "mask": np.repeat(mask[None], a, axis=0)}
+        return obs, out["reward"].astype(float), out["collision"] | out["reached"]
+
+    def _pack(self, positions: np.ndarray, velocities: np.ndarray, present: np.ndarray, near: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, int]:
+        """The observation's humans block: those present, in episode order, the max_humans nearest ``near``
+        when there are more; and how many were left out."""
+        m = self.config.max_humans
+        index = np.flatnonzero(present)
+        dropped = max(len(index) - m, 0)
+        if dropped:
+            gap = np.linalg.norm(positions[index] - near, axis=1)
+            index = np.sort(index[np.argsort(gap, kind="stable")[:m]])
+        humans = np.zeros((m, HUMAN_DIM), dtype=np.float32)
+        k = len(index)
+        humans[:k, POS] = positions[index]
+        humans[:k, VEL] = velocities[index]
+        humans[:k, RADIUS] = self.world.radii[1:][index]
+        mask = np.zeros(m, dtype=np.int8)
+        mask[:k] = 1
+        return humans, mask, dropped
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        cfg, w = self.config, self.world
+        ego = np.empty(EGO_DIM, dtype=np.float32)
+        ego[POS] = w.positions[0]
+        ego[VEL] = w.velocities[0]
+        ego[RADIUS] = w.radii[0]
+        ego[EGO_GOAL] = self._ego_goal
+        ego[EGO_V_PREF] = cfg.ego_v_pref
+        ego[EGO_THETA] = self._ego_theta
+        # chosen by the ego's position before the step, as the look-ahead that predicted this observation
+        near = w.positions[0] - w.velocities[0] * cfg.time_step if self._steps else w.positions[0]
+        humans, mask, self._dropped = self._pack(w.positions[1:], w.velocities[1:], self._present, near)
+        return {"ego": ego, "humans": humans, "mask": mask}
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        if self.render_mode is None:
+            return super().render()
+        self._require_started()
+        from crowdenv.render import Renderer, SceneView
+
+        if self._renderer is None:
+            self._renderer = Renderer(size=self.config.render_size, extent=self._extent)
+        w, here = self.world, self._present
+        attention = None
+        if self._attention is not None and len(self._attention) == int(here.sum()):
+            attention = self._attention
+        view = SceneView(ego_position=w.positions[0], ego_radius=float(w.radii[0]), ego_goal=self._ego_goal,
+                         ego_theta=self._ego_theta, human_positions=w.positions[1:][here],
+                         human_radii=w.radii[1:][here], attention=attention, walls=w.walls, time=self.time)
+        return self._renderer.draw(view)
+
+    def set_attention(self, weights) -> None:
+        """Weights of the humans present (in the observation's order), drawn by the next render()."""
+        if weights is None:
+            self._attention = None
+            return
+        w = np.asarray(weights, dtype=float).reshape(-1)
+        if w.shape != (int(self._present.sum()),) or not np.all(np.isfinite(w)):
+            raise ValueError(f"attention weights must be {int(self._present.sum())} finite numbers, got {w.shape}")
+        self._attention = w
+
+    def demonstrator_velocity(self) -> np.ndarray:
+        """What an ORCA ego (radius + demo_safety_space) would do now among the humans present: (2,)."""
+        self._require_started()
+        cfg, w = self.config, self.world
+        n = self.num_humans
+        positions, velocities, _, _ = self._next_humans()
+        pref = np.zeros((n + 1, 2))
+        pref[0] = _pref_velocities(w.positions[0], self._ego_goal, np.float64(cfg.ego_v_pref))
+        pref[1:] = np.where(self._present[:, None], (positions - w.positions[1:]) / cfg.time_step, 0.0)
+        radii = w.radii + cfg.orca_radius_margin
+        radii[0] += cfg.demo_safety_space
+        max_speeds = np.concatenate([[cfg.ego_v_pref], np.maximum(np.linalg.norm(pref[1:], axis=1), 1e-6)])
+        active = np.concatenate([[True], self._present])[None]
+        v = orca_velocities_batched(w.positions[None], w.velocities[None], pref[None], radii[None],
+                                    max_speeds[None], cfg.orca, self._obstacles, active=active)
+        return v[0, 0].copy()
+
+
+def _turn(points: np.ndarray, angle: float) -> np.ndarray:
+    """Rotate (..., 2) points about the origin (NaN stays NaN)."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.stack([c * points[..., 0] - s * points[..., 1], s * points[..., 0] + c * points[..., 1]], axis=-1)
+
+
+def make_env(config: EnvConfig, render_mode: str | None = None) -> CrowdEnv:
+    """The env of a config: :class:`ReplayEnv` for the replay scenario, else :class:`CrowdEnv`."""
+    if config.scenario == REPLAY_SCENARIO:
+        return ReplayEnv(replace(config), render_mode)
+    return CrowdEnv(replace(config), render_mode)
