@@ -22,6 +22,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.utils import LinearSchedule, set_random_seed
+from torch import Tensor
 
 from attention_rl.actor import EpisodeActor
 from attention_rl.artifacts import (
