@@ -3,7 +3,10 @@
 Every policy runs on the same episode seeds, so the scenes are identical across policies.
 Metrics (CrowdNav's): success rate, collision rate, timeout rate, mean time to goal over
 successes, mean cumulative discounted reward (sum_t gamma^(t dt v_pref) r_t), and discomfort
-frequency (fraction of all steps closer than discomfort_dist to a human).
+frequency (fraction of all steps closer than discomfort_dist to a human); and SocNavBench's minimum
+separation (the smallest gap between the ego's circle and a human's) and path irregularity (the mean angle,
+in radians, between where the ego walks and where its goal is, over the steps it moves: 0 for a straight
+walk to the goal; :func:`path_irregularity`).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import pandas as pd
 
 from attention_rl.networks import ValueNetwork
 from attention_rl.obs import ego_v_pref
+from attention_rl.obs_layout import EGO_GOAL, POS
 from attention_rl.rl import greedy_action
 from attention_rl.rl_common import EVAL_STREAM, discounted_return, env_time_step, episode_seed, step_discount
 
@@ -48,10 +52,25 @@ def orca_policy() -> Policy:
     return lambda env, obs: getattr(env, "unwrapped", env).demonstrator_velocity()
 
 
+def path_irregularity(positions: np.ndarray, goal: np.ndarray, min_step: float = 1e-6) -> float:
+    """Mean angle (rad) between each step of the ego's path (T + 1, 2) and the direction from the step's start
+    to ``goal``, over the steps longer than ``min_step`` (NaN if it never moved)."""
+    steps = np.diff(positions, axis=0)
+    to_goal = goal[None] - positions[:-1]
+    length = np.linalg.norm(steps, axis=1)
+    moving = (length > min_step) & (np.linalg.norm(to_goal, axis=1) > 0)
+    if not moving.any():
+        return float("nan")
+    cos = np.sum(steps[moving] * to_goal[moving], axis=1) / (length[moving] * np.linalg.norm(to_goal[moving], axis=1))
+    return float(np.mean(np.arccos(np.clip(cos, -1.0, 1.0))))
+
+
 def run_episode(env: Any, policy: Policy, seed: int, gamma: float) -> dict[str, Any]:
     """One episode; its row of per-episode results."""
     base = getattr(env, "unwrapped", env)
     obs, info = env.reset(seed=seed)
+    path = [np.asarray(obs["ego"][POS], float)]
+    goal = np.asarray(obs["ego"][EGO_GOAL], float)
     rewards, discomfort, min_sep = [], 0, float("inf")
     terminated = truncated = False
     event = "running"
@@ -62,6 +81,7 @@ def run_episode(env: Any, policy: Policy, seed: int, gamma: float) -> dict[str, 
         else:
             obs, r, terminated, truncated, info = base.step_velocity(np.asarray(a, float))
         rewards.append(float(r))
+        path.append(np.asarray(obs["ego"][POS], float))
         discomfort += int(bool(info.get("discomfort", False)))
         min_sep = min(min_sep, float(info.get("min_separation", np.inf)))
         event = str(info.get("event", "running"))
@@ -69,7 +89,8 @@ def run_episode(env: Any, policy: Policy, seed: int, gamma: float) -> dict[str, 
     disc = step_discount(gamma, dt, ego_v_pref(obs))
     return {"seed": int(seed), "event": event, "steps": len(rewards), "time": len(rewards) * dt,
             "discounted_reward": discounted_return(np.asarray(rewards), disc),
-            "discomfort_steps": discomfort, "min_separation": min_sep}
+            "discomfort_steps": discomfort, "min_separation": min_sep,
+            "path_irregularity": path_irregularity(np.array(path), goal)}
 
 
 def run_episodes(env: Any, policy: Policy, seeds: Sequence[int], gamma: float, name: str = "policy"
@@ -96,6 +117,8 @@ def summarize(episodes: pd.DataFrame) -> dict[str, float]:
         "discomfort_frequency": float(episodes["discomfort_steps"].sum() / steps) if steps else float("nan"),
         "mean_min_separation": (float(np.mean(np.minimum(episodes["min_separation"], 1e6)))
                                 if n else float("nan")),
+        "path_irregularity": (float(np.nanmean(episodes["path_irregularity"]))
+                              if n and episodes["path_irregularity"].notna().any() else float("nan")),
     }
 
 

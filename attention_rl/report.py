@@ -19,9 +19,13 @@ REQUIRED_KEYS = ("algo", "seed", "ego_visible", "scenario", "human_num", "test")
 SETTING_KEYS = ("scenario", "human_num", "ego_visible", "schedule")
 TEST_METRICS = ("success_rate", "collision_rate", "timeout_rate", "mean_time_to_goal", "mean_discounted_reward",
                 "discomfort_frequency")
+# SocNavBench's figures beside CrowdNav's (attention_rl.evaluate); runs made before them show "-"
+OPTIONAL_METRICS = ("mean_min_separation", "path_irregularity")
+SHOWN_METRICS = TEST_METRICS + OPTIONAL_METRICS
 HEADERS = {"success_rate": "success", "collision_rate": "collision", "timeout_rate": "timeout",
            "mean_time_to_goal": "time to goal (s)", "mean_discounted_reward": "discounted reward",
-           "discomfort_frequency": "discomfort"}
+           "discomfort_frequency": "discomfort", "mean_min_separation": "min separation (m)",
+           "path_irregularity": "path irregularity (rad)"}
 
 
 class Stage1ReportError(ValueError):
@@ -89,6 +93,7 @@ def collect_stage1_runs(sweep_dir: Path) -> pd.DataFrame:
                         | {"schedule": schedule_label(record, path)}
                         | {"policy": policy, "seed": record["seed"], "source": str(path)}
                         | {m: values[m] for m in TEST_METRICS}
+                        | {m: values.get(m, float("nan")) for m in OPTIONAL_METRICS}
                         | {"episodes": values.get("episodes"),
                            "wall_hours": record.get("wall_seconds", math.nan) / 3600 if trained else math.nan,
                            "selected_episode": record.get("selected_episode") if trained else None})
@@ -100,7 +105,7 @@ def summarise_stage1(runs: pd.DataFrame) -> pd.DataFrame:
     policies before the ORCA demonstrator."""
     keys = [*SETTING_KEYS, "policy"]
     grouped = runs.groupby(keys, sort=False, dropna=False)
-    table = grouped[list(TEST_METRICS) + ["wall_hours"]].agg(["mean", "std"])
+    table = grouped[list(SHOWN_METRICS) + ["wall_hours"]].agg(["mean", "std"])
     table.columns = [f"{metric}_{stat}" for metric, stat in table.columns]
     table["n_runs"] = grouped["seed"].size()
     table["seeds"] = grouped["seed"].agg(lambda s: ",".join(str(v) for v in sorted(set(s))))
@@ -120,14 +125,15 @@ def _cell(row: pd.Series, metric: str, digits: int) -> str:
 
 
 def stage1_markdown(table: pd.DataFrame) -> str:
-    header = ["scenario", "humans", "ego", "schedule", "policy", "seeds", *(HEADERS[m] for m in TEST_METRICS), "wall (h)"]
+    header = ["scenario", "humans", "ego", "schedule", "policy", "seeds", *(HEADERS[m] for m in SHOWN_METRICS),
+              "wall (h)"]
     lines = ["### Stage 1: test episodes, mean ± std over seeds", "",
              "| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
     for _, row in table.iterrows():
-        digits = {m: 2 if m == "mean_time_to_goal" else 3 for m in TEST_METRICS}
+        digits = {m: 2 if m == "mean_time_to_goal" else 3 for m in SHOWN_METRICS}
         cells = [str(row["scenario"]), str(row["human_num"]), "visible" if row["ego_visible"] else "invisible",
                  str(row["schedule"]),
-                 str(row["policy"]), str(row["seeds"]), *(_cell(row, m, digits[m]) for m in TEST_METRICS),
+                 str(row["policy"]), str(row["seeds"]), *(_cell(row, m, digits[m]) for m in SHOWN_METRICS),
                  _cell(row, "wall_hours", 2)]
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")

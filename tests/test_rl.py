@@ -406,3 +406,15 @@ def test_compiled_decisions_are_the_eager_ones():
         compile_decisions(net)
     for a, b in zip(eager, compiled):
         assert np.allclose(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_path_irregularity_by_hand():
+    from attention_rl.evaluate import path_irregularity
+
+    goal = np.array([0.0, 4.0])
+    straight = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 2.0]])
+    assert path_irregularity(straight, goal) == 0.0
+    # a step east with the goal due north: 90 degrees; then a step straight at it: 0 -> mean pi / 4
+    bent = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [0.0, 4.0]])  # the second step stands: left out
+    assert path_irregularity(bent, goal) == pytest.approx(np.pi / 4)
+    assert np.isnan(path_irregularity(np.zeros((3, 2)), goal))
