@@ -71,11 +71,14 @@ def schedule_label(record: dict[str, Any], path: Path) -> str:
         schedule = {"imitation_episodes": imitation.get("episodes"), "imitation_epochs": imitation.get("epochs")}
         if rl is not None:
             schedule["rl_episodes"] = rl.get("episodes")
+            schedule["rl_batches_per_episode"] = rl.get("batches_per_episode")
         elif dqn is not None:
             schedule["dqn_timesteps"] = dqn.get("total_timesteps")
     label = f"{schedule.get('imitation_episodes')} demos x {schedule.get('imitation_epochs')} epochs"
     if "rl_episodes" in schedule:
-        return f"{label}, {schedule['rl_episodes']} RL episodes"
+        batches = schedule.get("rl_batches_per_episode")  # not recorded by runs before issue 24
+        label = f"{label}, {schedule['rl_episodes']} RL episodes"
+        return label if batches is None else f"{label} x {batches} batches"
     return f"{label}, {schedule.get('dqn_timesteps')} DQN steps"
 
 
