@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import torch
 
@@ -55,7 +56,8 @@ def attention_episode(settings: Stage1Settings, net: ValueNetwork, gamma: float,
     while not done:
         with torch.no_grad():
             _, weights = net(observation_features(obs, settings.spec))
-        env.set_attention(weights.reshape(-1)[1:1 + env.num_humans].numpy())
+        observed = int(np.asarray(obs["mask"]).sum())  # the humans in the observation, in its order
+        env.set_attention(weights.reshape(-1)[1:1 + observed].numpy())
         frames.append(env.render())
         obs, _, terminated, truncated, _ = env.step(greedy_action(env, net, obs, gamma))
         done = terminated or truncated

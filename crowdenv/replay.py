@@ -60,6 +60,7 @@ class ReplayEnv(CrowdEnv):
         self._clip: tuple[str, float, np.ndarray, float] = ("", 0.0, np.zeros(2), 0.0)
         self._extent = self.config.circle_radius + 1.5
         self._dropped = 0
+        self._observed = np.zeros(0, np.int64)  # the humans the observation holds, in its order
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -296,7 +297,7 @@ class ReplayEnv(CrowdEnv):
         counted = self._present & present_next
         move = np.where(counted[:, None], (positions - w.positions[1:]) / cfg.time_step, 0.0)
         out = self._outcomes(ego_v, move, counted)
-        humans, mask, _ = self._pack(positions, velocities, present_next, w.positions[0])
+        humans, mask, _, _ = self._pack(positions, velocities, present_next, w.positions[0])
         a = len(acts)
         ego = np.empty((a, EGO_DIM), dtype=np.float32)
         ego[:, POS] = out["ends"]
@@ -309,9 +310,9 @@ class ReplayEnv(CrowdEnv):
         return obs, out["reward"].astype(float), out["collision"] | out["reached"]
 
     def _pack(self, positions: np.ndarray, velocities: np.ndarray, present: np.ndarray, near: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray, int]:
+              ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
         """The observation's humans block: those present, in episode order, the max_humans nearest ``near``
-        when there are more; and how many were left out."""
+        when there are more; how many were left out, and which humans it holds."""
         m = self.config.max_humans
         index = np.flatnonzero(present)
         dropped = max(len(index) - m, 0)
@@ -325,7 +326,7 @@ class ReplayEnv(CrowdEnv):
         humans[:k, RADIUS] = self.world.radii[1:][index]
         mask = np.zeros(m, dtype=np.int8)
         mask[:k] = 1
-        return humans, mask, dropped
+        return humans, mask, dropped, index
 
     def _observation(self) -> dict[str, np.ndarray]:
         cfg, w = self.config, self.world
@@ -338,7 +339,8 @@ class ReplayEnv(CrowdEnv):
         ego[EGO_THETA] = self._ego_theta
         # chosen by the ego's position before the step, as the look-ahead that predicted this observation
         near = w.positions[0] - w.velocities[0] * cfg.time_step if self._steps else w.positions[0]
-        humans, mask, self._dropped = self._pack(w.positions[1:], w.velocities[1:], self._present, near)
+        humans, mask, self._dropped, self._observed = self._pack(w.positions[1:], w.velocities[1:], self._present,
+                                                                 near)
         return {"ego": ego, "humans": humans, "mask": mask}
 
     # ------------------------------------------------------------------ rendering
@@ -352,21 +354,24 @@ class ReplayEnv(CrowdEnv):
             self._renderer = Renderer(size=self.config.render_size, extent=self._extent)
         w, here = self.world, self._present
         attention = None
-        if self._attention is not None and len(self._attention) == int(here.sum()):
-            attention = self._attention
+        if self._attention is not None:  # the observed humans' weights; the others drawn with 0
+            weights = np.zeros(self.num_humans)
+            weights[self._observed] = self._attention
+            attention = weights[here]
         view = SceneView(ego_position=w.positions[0], ego_radius=float(w.radii[0]), ego_goal=self._ego_goal,
                          ego_theta=self._ego_theta, human_positions=w.positions[1:][here],
                          human_radii=w.radii[1:][here], attention=attention, walls=w.walls, time=self.time)
         return self._renderer.draw(view)
 
     def set_attention(self, weights) -> None:
-        """Weights of the humans present (in the observation's order), drawn by the next render()."""
+        """Weights of the humans in the last observation (its order), drawn by the next render()."""
         if weights is None:
             self._attention = None
             return
         w = np.asarray(weights, dtype=float).reshape(-1)
-        if w.shape != (int(self._present.sum()),) or not np.all(np.isfinite(w)):
-            raise ValueError(f"attention weights must be {int(self._present.sum())} finite numbers, got {w.shape}")
+        if w.shape != (len(self._observed),) or not np.all(np.isfinite(w)):
+            raise ValueError(f"attention weights must be {len(self._observed)} finite numbers (the humans of the "
+                             f"last observation), got {w.shape}")
         self._attention = w
 
     def demonstrator_velocity(self) -> np.ndarray:

@@ -186,9 +186,11 @@ def test_seeding_and_checkers():
     assert a[:2] != c[:2]
     check_env(ReplayEnv(max_humans=20, render_mode="rgb_array", render_size=64).unwrapped, skip_render_check=False)
     sb3_check_env(ReplayEnv(max_humans=20), warn=True)
-    env = ReplayEnv(max_humans=20, render_mode="rgb_array", render_size=64)
-    env.reset(seed=0)
-    env.set_attention(np.full(int(env._present.sum()), 0.5))
+    env = ReplayEnv(max_humans=3, render_mode="rgb_array", render_size=64)
+    obs, _ = env.reset(seed=0, options={"recording": "crowds_zara03", "start": 78.0})
+    with pytest.raises(ValueError, match="humans of the last observation"):
+        env.set_attention(np.full(int(env._present.sum()), 0.5))
+    env.set_attention(np.full(int(obs["mask"].sum()), 0.5))
     frame = env.render()
     assert frame.shape == (64, 64, 3) and frame.std() > 0
 
