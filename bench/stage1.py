@@ -26,27 +26,32 @@ import torch
 
 from attention_rl.actor import EpisodeActor
 from attention_rl.evaluate import EvalConfig, eval_seeds, greedy_policy, orca_policy, run_episodes
-from attention_rl.imitation import ImitationConfig, collect_demonstrations, imitation_epoch
+from attention_rl.imitation import collect_demonstrations, imitation_epoch
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
-from attention_rl.rl import RLConfig, RLTrainer
+from attention_rl.rl import RLConfig, RLTrainer, compile_decisions
 from attention_rl.rl_common import make_optimizer, regression_loss
 from bench.decision import measure_decision_ms
 from crowdenv.env import CrowdEnv
 
 DECISION_FLOOR_MS = 2.0
-RUN_FLOOR_HOURS = 2.0
+RUN_FLOOR_HOURS = 0.5  # issue 24: the paper-scale run in 30 minutes on this 2-core machine
 CROWDNAV_DECISION_MS = 95.0  # the issue author's measurement of CrowdNav (SARL, 5 humans)
 CROWDNAV_RUN_CPU_HOURS = (13.0, 26.0)
 
 
 def _paper_scale(batches: int | None) -> dict[str, int]:
-    il, rl = ImitationConfig(), RLConfig()
-    rl.batches_per_episode = rl.batches_per_episode if batches is None else batches
+    """The paper preset's schedule as ``python -m pipelines.stage1_rl`` composes it (conf/), ``batches`` aside."""
+    from pipelines.config import compose_stage
+    from pipelines.settings import stage1_settings
+
+    settings = stage1_settings(compose_stage("stage1", []))
+    il, rl = settings.imitation, settings.rl
     return {"demo_episodes": il.episodes, "epochs": il.epochs, "il_batch": il.batch_size,
-            "rl_episodes": rl.episodes, "batches": rl.batches_per_episode, "rl_batch": rl.batch_size,
-            "capacity": rl.capacity, "target_every": rl.target_update_episodes,
-            "val_every": 1000, "val_episodes": 100, "test_episodes": 500}
+            "rl_episodes": rl.episodes, "batches": rl.batches_per_episode if batches is None else batches,
+            "rl_batch": rl.batch_size, "capacity": rl.capacity, "target_every": rl.target_update_episodes,
+            "val_every": settings.eval_every, "val_episodes": settings.val_episodes,
+            "test_episodes": settings.test_episodes, "il_threads": il.torch_threads or settings.num_threads}
 
 
 def main() -> None:
@@ -58,8 +63,9 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--batches", type=int, default=None,
                     help="TD minibatches per RL episode (default: algo.rl.batches_per_episode's default)")
-    ap.add_argument("--compile", action=argparse.BooleanOptionalAction, default=False,
-                    help="the regression through torch.compile (algo.rl.compile, algo.imitation.compile)")
+    ap.add_argument("--compile", action=argparse.BooleanOptionalAction, default=True,
+                    help="the regression and the decisions through torch.compile (algo.rl.compile, "
+                         "algo.imitation.compile; the paper preset's default)")
     ap.add_argument("--actor-process", action=argparse.BooleanOptionalAction, default=True,
                     help="project the RL phase with the episodes played beside the learner (default)")
     args = ap.parse_args()
@@ -95,13 +101,15 @@ def main() -> None:
     # imitation epoch, extrapolated
     opt = make_optimizer(net.parameters(), "adam", 0.01)
     loss_fn = regression_loss(net, args.compile)
+    torch.set_num_threads(paper["il_threads"])  # the imitation phase runs alone, on algo.imitation.torch_threads
     imitation_epoch(net, mem, opt, paper["il_batch"], np.random.default_rng(0), net.spec, loss_fn)  # warm-up
     t0 = time.perf_counter()
     imitation_epoch(net, mem, opt, paper["il_batch"], np.random.default_rng(1), net.spec, loss_fn)
+    torch.set_num_threads(args.threads)
     il_batch_s = (time.perf_counter() - t0) / np.ceil(len(mem) / paper["il_batch"])
     epoch_states = states_per_demo * paper["demo_episodes"]
     epoch_s = il_batch_s * np.ceil(epoch_states / paper["il_batch"])
-    print(f"imitation: {il_batch_s * 1e3:.2f} ms per batch of {paper['il_batch']}; "
+    print(f"imitation ({paper['il_threads']} threads): {il_batch_s * 1e3:.2f} ms per batch of {paper['il_batch']}; "
           f"EXTRAPOLATED epoch of {paper['demo_episodes']} episodes (~{epoch_states:.0f} states): {epoch_s:.1f} s "
           f"(measured on {len(mem)} states)")
 
@@ -131,6 +139,8 @@ def main() -> None:
           f"episodes; RL episode incl. its share: {rl_ep_s:.3f} s")
 
     # the same with the episodes played by the actor process beside the learner (algo.rl.actor_process)
+    if args.compile:
+        compile_decisions(net)  # the learner's own decisions (validation, test) as the run makes them
     trainer.actor = EpisodeActor(functools.partial(CrowdEnv, human_num=5), ValueNetwork, cfg)
     try:
         trainer.train_episode()  # the actor's start-up
