@@ -232,6 +232,8 @@ class RLTrainer:
         self.target_net = copy.deepcopy(net).eval()
         self.optimizer = make_optimizer(net.parameters(), config.optimizer, config.lr, config.momentum)
         self.loss = regression_loss(net, config.compile)
+        target_values = lambda features: self.target_net(features)[0][..., 0]  # noqa: E731 - V_target(s')
+        self._target_values = torch.compile(target_values, dynamic=False) if config.compile else target_values
         max_humans = env.observation_space["humans"].shape[0]
         if memory is None:
             memory = ReplayMemory(config.capacity, max_humans, spec=net.spec)
@@ -305,10 +307,10 @@ class RLTrainer:
             for a in range(0, rows.size, self.TD_CHUNK):
                 chunk = rows[a:a + self.TD_CHUNK]
                 with torch.inference_mode():
-                    v_next, _ = self.target_net(next_state(a, a + self.TD_CHUNK))
+                    v_next = self._target_values(next_state(a, a + self.TD_CHUNK))
                 reward = torch.from_numpy(mem.data["reward"][chunk])
                 discount = torch.from_numpy(mem.data["discount"][chunk])
-                self._td_target[torch.from_numpy(chunk)] = reward + discount * v_next[..., 0]
+                self._td_target[torch.from_numpy(chunk)] = reward + discount * v_next
         self._td_stamp[stale] = mem.stamp[stale]
         return int(stale.size)
 

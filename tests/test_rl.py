@@ -418,3 +418,14 @@ def test_path_irregularity_by_hand():
     bent = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [0.0, 4.0]])  # the second step stands: left out
     assert path_irregularity(bent, goal) == pytest.approx(np.pi / 4)
     assert np.isnan(path_irregularity(np.zeros((3, 2)), goal))
+
+
+def test_a_compiled_trainer_refreshes_the_same_td_targets():
+    """algo.rl.compile also runs V_target(s') of the TD-target refresh compiled: the targets td_targets gives."""
+    trainer = make_trainer(compile=True)
+    trainer.train_episode()
+    trainer.update_target()
+    trainer.refresh_td_targets()
+    mem = trainer.memory
+    b = mem.batch(np.arange(len(mem)))
+    assert torch.allclose(trainer._td_target[:len(mem)], td_targets(trainer.target_net, b), rtol=1e-5, atol=1e-6)
