@@ -136,7 +136,8 @@ def imitation_epoch(net: ValueNetwork, memory: ReplayMemory, optimizer: torch.op
                     loss_fn: RegressionLoss | None = None) -> float:
     """One pass over the demonstrations in memory (shuffled minibatches); mean MSE (``loss_fn``:
     rl_common.regression_loss of ``net``, compiled or not)."""
-    loss_fn = loss_fn or regression_loss(net)
+    eager = regression_loss(net)
+    loss_fn = loss_fn or eager
     have = np.flatnonzero(~np.isnan(memory.data["value"][: len(memory)]))
     if have.size == 0:
         raise ValueError("no demonstration transitions (with Monte-Carlo values) in memory")
@@ -147,7 +148,8 @@ def imitation_epoch(net: ValueNetwork, memory: ReplayMemory, optimizer: torch.op
     total = torch.zeros((), dtype=torch.float64)
     for a in range(0, order.numel(), batch_size):
         idx = order[a:a + batch_size]
-        loss = loss_fn(memory.features_batch(idx), values.index_select(0, idx))
+        fit = loss_fn if idx.numel() == batch_size else eager  # the ragged last batch: no graph of its own
+        loss = fit(memory.features_batch(idx), values.index_select(0, idx))
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()

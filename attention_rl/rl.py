@@ -142,12 +142,12 @@ _COMPILED_DECISIONS: "weakref.WeakKeyDictionary[ValueNetwork, Callable[[Tensor, 
 
 def compile_decisions(net: ValueNetwork) -> None:
     """Run ``net``'s greedy decisions (the features of the A look-ahead states among the same humans, then the
-    values) through ``torch.compile``: one graph per crowd size, ~half the eager cost of a decision. The
+    values) through ``torch.compile`` (a first new crowd size recompiles it shape-generic, once). The
     network's weights may change afterwards (the compiled graph reads them); the first decision compiles."""
     def values(ego: Tensor, humans: Tensor) -> Tensor:
         present = torch.ones(humans.shape[0], dtype=torch.bool)
         return net(shared_humans_features(ego, humans, present, net.spec))[0][..., 0]
-    _COMPILED_DECISIONS[net] = torch.compile(values, dynamic=False)
+    _COMPILED_DECISIONS[net] = torch.compile(values)  # a new crowd size recompiles once, shape-generic
 
 
 def decision_values(net: ValueNetwork, next_obs: dict[str, np.ndarray], rewards: np.ndarray,
@@ -232,8 +232,8 @@ class RLTrainer:
         self.target_net = copy.deepcopy(net).eval()
         self.optimizer = make_optimizer(net.parameters(), config.optimizer, config.lr, config.momentum)
         self.loss = regression_loss(net, config.compile)
-        target_values = lambda features: self.target_net(features)[0][..., 0]  # noqa: E731 - V_target(s')
-        self._target_values = torch.compile(target_values, dynamic=False) if config.compile else target_values
+        # V_target(s') of the TD-target refresh (eager: its chunks have every size, one compiled graph would not do)
+        self._target_values = lambda features: self.target_net(features)[0][..., 0]  # noqa: E731
         max_humans = env.observation_space["humans"].shape[0]
         if memory is None:
             memory = ReplayMemory(config.capacity, max_humans, spec=net.spec)

@@ -69,10 +69,10 @@ RegressionLoss = Callable[[Any, Tensor], Tensor]  # (features, target values) ->
 
 def regression_loss(net: nn.Module, compiled: bool = False) -> RegressionLoss:
     """The regression both learners minimise, MSE between ``net``'s values and the targets, as one function;
-    ``compiled`` runs it (forward and backward) through ``torch.compile``: the shapes are fixed for a given
-    crowd size, and fusing the small elementwise ops between the matmuls saves about a fifth of a
-    minibatch (bench.stage1). The first call compiles (tens of seconds; a C compiler must be on the PATH)."""
+    ``compiled`` runs it (forward and backward) through ``torch.compile``: fusing the small elementwise ops
+    between the matmuls saves about a fifth of a minibatch (bench.stage1). The first call compiles (tens of
+    seconds; a C compiler must be on the PATH), a first new shape once more (then shape-generic)."""
     def loss(features: Any, target: Tensor) -> Tensor:
         values, _ = net(features)
         return nn.functional.mse_loss(values.reshape(target.shape), target)
-    return torch.compile(loss, dynamic=False) if compiled else loss  # one graph per batch shape
+    return torch.compile(loss) if compiled else loss  # a new batch shape recompiles once, shape-generic

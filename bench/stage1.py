@@ -157,6 +157,7 @@ def main() -> None:
 
     # evaluation episodes (greedy policy, ORCA)
     seeds = eval_seeds(EvalConfig(episodes=args.eval_episodes, seed=99))
+    run_episodes(env, greedy_policy(net), seeds[:1], 0.9)  # warm-up (compiles the decisions with --compile)
     t0 = time.perf_counter()
     df = run_episodes(env, greedy_policy(net), seeds, 0.9)
     greedy_ep_s = (time.perf_counter() - t0) / args.eval_episodes
