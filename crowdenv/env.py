@@ -91,6 +91,9 @@ class EnvConfig:
     Nested values may be plain YAML types: ``orca`` a dict, ``human_num`` and ranges lists.
     ``orca.time_step`` is always set to ``time_step`` (ORCA must plan for the step it is run at).
     ``human_num`` as (lo, hi) draws a crowd size uniformly from lo..hi inclusive each episode.
+    ``crowd`` restyles the spawned humans like ETH/UCY's (recorded speeds, standing people, groups:
+    :mod:`crowdenv.crowds`); ``replay`` configures ``scenario="replay"``, recorded pedestrians
+    (:class:`crowdenv.replay.ReplayEnv`).
     """
 
     scenario: str = "circle_crossing"
