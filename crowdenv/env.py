@@ -84,6 +84,18 @@ def _check_range(name: str, value: Any) -> tuple[float, float]:
     return lo, hi
 
 
+def _nested_config(name: str, value: Any, cls: type) -> Any:
+    """A nested settings group as its dataclass: given as one, or as a dict (YAML) whose keys it checks."""
+    if isinstance(value, Mapping):
+        unknown = set(value) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ValueError(f"EnvConfig.{name} has unknown keys {sorted(unknown)}")
+        return cls(**dict(value))
+    if not isinstance(value, cls):
+        raise ValueError(f"EnvConfig.{name} must be a {cls.__name__} or a dict, got {value!r}")
+    return value
+
+
 @dataclass
 class EnvConfig:
     """All environment settings; defaults are CrowdNav's (the schema of conf/env/, which sets them).
@@ -134,20 +146,8 @@ class EnvConfig:
         if self.scenario not in (*SCENARIOS, REPLAY_SCENARIO):
             raise ValueError(f"EnvConfig.scenario must be one of {sorted([*SCENARIOS, REPLAY_SCENARIO])}, "
                              f"got {self.scenario!r}")
-        if isinstance(self.crowd, Mapping):
-            unknown = set(self.crowd) - {f.name for f in fields(CrowdConfig)}
-            if unknown:
-                raise ValueError(f"EnvConfig.crowd has unknown keys {sorted(unknown)}")
-            self.crowd = CrowdConfig(**dict(self.crowd))
-        elif not isinstance(self.crowd, CrowdConfig):
-            raise ValueError(f"EnvConfig.crowd must be a CrowdConfig or a dict, got {self.crowd!r}")
-        if isinstance(self.replay, Mapping):
-            unknown = set(self.replay) - {f.name for f in fields(ReplayConfig)}
-            if unknown:
-                raise ValueError(f"EnvConfig.replay has unknown keys {sorted(unknown)}")
-            self.replay = ReplayConfig(**dict(self.replay))
-        elif not isinstance(self.replay, ReplayConfig):
-            raise ValueError(f"EnvConfig.replay must be a ReplayConfig or a dict, got {self.replay!r}")
+        self.crowd = _nested_config("crowd", self.crowd, CrowdConfig)
+        self.replay = _nested_config("replay", self.replay, ReplayConfig)
         if self.kinematics not in KINEMATICS:
             raise ValueError(
                 f"EnvConfig.kinematics must be one of {list(KINEMATICS)}, got {self.kinematics!r}")
@@ -700,13 +700,7 @@ class CrowdEnv(gymnasium.Env):
             human_v = w.velocities[1:]
         out = self._outcomes(ego_v, human_v)
         a, n, m = len(acts), self.num_humans, cfg.max_humans
-        ego = np.empty((a, EGO_DIM), dtype=np.float32)
-        ego[:, POS] = out["ends"]
-        ego[:, VEL] = ego_v
-        ego[:, RADIUS] = cfg.ego_radius
-        ego[:, EGO_GOAL] = self._ego_goal
-        ego[:, EGO_V_PREF] = cfg.ego_v_pref
-        ego[:, EGO_THETA] = theta
+        ego = self._ego_rows(out["ends"], ego_v, theta)
         humans = np.zeros((m, HUMAN_DIM), dtype=np.float32)
         humans[:n, POS] = w.positions[1:] + human_v * cfg.time_step
         humans[:n, VEL] = human_v
@@ -719,16 +713,22 @@ class CrowdEnv(gymnasium.Env):
         return obs, out["reward"].astype(float), terminated
 
     # ------------------------------------------------------------------ observation
+    def _ego_rows(self, positions: np.ndarray, velocities: np.ndarray, thetas: np.ndarray) -> np.ndarray:
+        """(A, EGO_DIM) ego vectors of A ego states (the observation's one, or the look-ahead's candidates)."""
+        cfg = self.config
+        ego = np.empty((len(positions), EGO_DIM), dtype=np.float32)
+        ego[:, POS] = positions
+        ego[:, VEL] = velocities
+        ego[:, RADIUS] = cfg.ego_radius
+        ego[:, EGO_GOAL] = self._ego_goal
+        ego[:, EGO_V_PREF] = cfg.ego_v_pref
+        ego[:, EGO_THETA] = thetas
+        return ego
+
     def _observation(self) -> dict[str, np.ndarray]:
         cfg, w = self.config, self.world
         n, m = self.num_humans, cfg.max_humans
-        ego = np.empty(EGO_DIM, dtype=np.float32)
-        ego[POS] = w.positions[0]
-        ego[VEL] = w.velocities[0]
-        ego[RADIUS] = w.radii[0]
-        ego[EGO_GOAL] = self._ego_goal
-        ego[EGO_V_PREF] = cfg.ego_v_pref
-        ego[EGO_THETA] = self._ego_theta
+        ego = self._ego_rows(w.positions[:1], w.velocities[:1], np.array([self._ego_theta]))[0]
         humans = np.zeros((m, HUMAN_DIM), dtype=np.float32)
         humans[:n, POS] = w.positions[1:]
         humans[:n, VEL] = w.velocities[1:]

@@ -19,7 +19,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from attention_rl.obs_layout import EGO_DIM, EGO_GOAL, EGO_THETA, EGO_V_PREF, HUMAN_DIM, POS, RADIUS, VEL
+from attention_rl.obs_layout import HUMAN_DIM, POS, RADIUS, VEL
 from crowdenv.env import REPLAY_SCENARIO, CrowdEnv, EnvConfig, _pref_velocities
 from crowdenv.orca import orca_velocities_batched
 from crowdenv.recordings import Recording, load_recording
@@ -299,13 +299,7 @@ class ReplayEnv(CrowdEnv):
         out = self._outcomes(ego_v, move, counted)
         humans, mask, _, _ = self._pack(positions, velocities, present_next, w.positions[0])
         a = len(acts)
-        ego = np.empty((a, EGO_DIM), dtype=np.float32)
-        ego[:, POS] = out["ends"]
-        ego[:, VEL] = ego_v
-        ego[:, RADIUS] = cfg.ego_radius
-        ego[:, EGO_GOAL] = self._ego_goal
-        ego[:, EGO_V_PREF] = cfg.ego_v_pref
-        ego[:, EGO_THETA] = theta
+        ego = self._ego_rows(out["ends"], ego_v, theta)
         obs = {"ego": ego, "humans": np.repeat(humans[None], a, axis=0), "mask": np.repeat(mask[None], a, axis=0)}
         return obs, out["reward"].astype(float), out["collision"] | out["reached"]
 
@@ -330,13 +324,7 @@ class ReplayEnv(CrowdEnv):
 
     def _observation(self) -> dict[str, np.ndarray]:
         cfg, w = self.config, self.world
-        ego = np.empty(EGO_DIM, dtype=np.float32)
-        ego[POS] = w.positions[0]
-        ego[VEL] = w.velocities[0]
-        ego[RADIUS] = w.radii[0]
-        ego[EGO_GOAL] = self._ego_goal
-        ego[EGO_V_PREF] = cfg.ego_v_pref
-        ego[EGO_THETA] = self._ego_theta
+        ego = self._ego_rows(w.positions[:1], w.velocities[:1], np.array([self._ego_theta]))[0]
         # chosen by the ego's position before the step, as the look-ahead that predicted this observation
         near = w.positions[0] - w.velocities[0] * cfg.time_step if self._steps else w.positions[0]
         humans, mask, self._dropped, self._observed = self._pack(w.positions[1:], w.velocities[1:], self._present,
