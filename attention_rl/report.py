@@ -72,13 +72,17 @@ def schedule_label(record: dict[str, Any], path: Path) -> str:
         if rl is not None:
             schedule["rl_episodes"] = rl.get("episodes")
             schedule["rl_batches_per_episode"] = rl.get("batches_per_episode")
+            schedule["rl_target_update_episodes"] = rl.get("target_update_episodes")
         elif dqn is not None:
             schedule["dqn_timesteps"] = dqn.get("total_timesteps")
     label = f"{schedule.get('imitation_episodes')} demos x {schedule.get('imitation_epochs')} epochs"
     if "rl_episodes" in schedule:
         batches = schedule.get("rl_batches_per_episode")  # not recorded by runs before issue 24
         label = f"{label}, {schedule['rl_episodes']} RL episodes"
-        return label if batches is None else f"{label} x {batches} batches"
+        if batches is not None:
+            label = f"{label} x {batches} batches"
+        target = schedule.get("rl_target_update_episodes")
+        return label if target is None else f"{label}, target every {target}"
     return f"{label}, {schedule.get('dqn_timesteps')} DQN steps"
 
 

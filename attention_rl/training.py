@@ -122,7 +122,8 @@ def schedule_of(settings: Stage1Settings) -> dict[str, int]:
     """How much training a run had: the report keeps runs of different schedules apart."""
     schedule = {"imitation_episodes": settings.imitation.episodes, "imitation_epochs": settings.imitation.epochs}
     if settings.rl is not None:
-        return schedule | {"rl_episodes": settings.rl.episodes, "rl_batches_per_episode": settings.rl.batches_per_episode}
+        return schedule | {"rl_episodes": settings.rl.episodes, "rl_batches_per_episode": settings.rl.batches_per_episode,
+                           "rl_target_update_episodes": settings.rl.target_update_episodes}
     return schedule | {"dqn_timesteps": settings.dqn.total_timesteps}
 
 

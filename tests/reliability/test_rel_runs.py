@@ -169,7 +169,7 @@ def test_report_tables_the_real_stage1_runs(runs, tmp_path):
     table = pd.read_csv(written["stage1_results"])
     assert list(table.policy) == ["sarl", "orca_demonstrator"]
     assert set(table.n_runs) == {3} and set(table.seeds) == {"0,1"}
-    assert set(table.schedule) == {f"10 demos x 2 epochs, {RL_EPISODES} RL episodes x 5 batches"}
+    assert set(table.schedule) == {f"10 demos x 2 epochs, {RL_EPISODES} RL episodes x 5 batches, target every 10"}
     assert written["plot_stage1_validation"].stat().st_size > 0
     assert "circle_crossing" in markdown
 

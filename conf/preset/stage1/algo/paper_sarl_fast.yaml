@@ -1,0 +1,3 @@
+# @package _global_
+# The paper preset keeps conf/algo/sarl_fast.yaml as it stands.
+{}
