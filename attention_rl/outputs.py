@@ -23,6 +23,18 @@ from attention_rl.training import Stage1Result, Stage1Settings, schedule_of
 log = logging.getLogger("stage1")
 
 
+def _scene_settings(settings: Stage1Settings) -> dict[str, Any]:
+    """What a replay run played among: the recordings, mode, ego and the spans of training and of testing."""
+    if settings.env.scenario != "replay":
+        return {}
+    tested = settings.eval_env if settings.eval_env is not None else settings.env
+    replay, tested_replay = settings.env.replay, tested.replay
+    return {"max_humans": settings.env.max_humans,
+            "replay": {"recordings": list(replay.recordings), "mode": replay.mode, "ego": replay.ego,
+                       "train_span": list(replay.span), "test_recordings": list(tested_replay.recordings),
+                       "test_mode": tested_replay.mode, "test_span": list(tested_replay.span)}}
+
+
 def test_and_export(settings: Stage1Settings, result: Stage1Result, config: Mapping[str, Any], run_dir: Path
                     ) -> dict[str, Any]:
     """The outputs: the test episodes (trained policy vs the ORCA demonstrator on the same seeds), the
@@ -37,6 +49,7 @@ def test_and_export(settings: Stage1Settings, result: Stage1Result, config: Mapp
     clock = result.clock
     metrics = {"algo": settings.algo, "seed": settings.seed, "ego_visible": settings.env.ego_visible,
                "scenario": settings.env.scenario, "human_num": settings.env.human_num,
+               **_scene_settings(settings),
                "test": {name: {k: (float(v) if isinstance(v, (int, float, np.number)) else v)
                                for k, v in row.items()} for name, row in summary.to_dict("index").items()},
                "imitation": result.imitation_summary,

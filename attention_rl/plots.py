@@ -50,7 +50,7 @@ def attention_episode(settings: Stage1Settings, net: ValueNetwork, gamma: float,
     """One test episode drawn with each human's attention weight (GIF + the busiest frame as PNG)."""
     from crowdenv.render import save_episode
 
-    env = make_env(settings, render=True)
+    env = make_env(settings, render=True, evaluation=True)
     obs, _ = env.reset(seed=settings.seed)
     frames, done = [], False
     while not done:

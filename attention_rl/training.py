@@ -90,6 +90,7 @@ class Stage1Settings:
     num_threads: int = 1
     select_best: bool = True
     dqn_checkpoint_every_steps: int = 10_000
+    eval_env: EnvConfig | None = None  # validation and test episodes' env (eval.env overrides); None: env's
 
     @property
     def gamma(self) -> float:
@@ -127,9 +128,11 @@ def schedule_of(settings: Stage1Settings) -> dict[str, int]:
     return schedule | {"dqn_timesteps": settings.dqn.total_timesteps}
 
 
-def make_env(settings: Stage1Settings, render: bool = False) -> CrowdEnv:
-    """The run's env: CrowdNav's scenarios, or recorded pedestrians (env=replay, crowdenv.replay)."""
-    return make_crowd_env(settings.env, render_mode="rgb_array" if render else None)
+def make_env(settings: Stage1Settings, render: bool = False, evaluation: bool = False) -> CrowdEnv:
+    """The run's env: CrowdNav's scenarios, or recorded pedestrians (env=replay, crowdenv.replay); with
+    ``evaluation`` the one validation and test episodes play in (``eval.env``: e.g. held-out recording time)."""
+    config = settings.eval_env if evaluation and settings.eval_env is not None else settings.env
+    return make_crowd_env(config, render_mode="rgb_array" if render else None)
 
 
 def make_network(settings: Stage1Settings) -> ValueNetwork:
@@ -443,7 +446,7 @@ def train_stage1(settings: Stage1Settings, run_dir: Path) -> Stage1Result:
 
     env = make_env(settings)
     env.action_space.seed(settings.seed)
-    eval_env = make_env(settings)
+    eval_env = make_env(settings, evaluation=True)
     net = make_network(settings)
     logger = make_logger(run_dir / "logs")
     memory, imitation_summary = imitation_phase(settings, env, net, ckpt_dir, logger, clock)

@@ -8,6 +8,7 @@ defaults:
   - preset: paper
   - preset/stage1@_global_: ${preset}
   - preset/stage1/algo@_global_: ${preset}_${algo}   # the preset's part for this algo
+  - experiment: null   # a whole run's settings at once (conf/experiment/, e.g. experiment=real_crowds)
   - override hydra/launcher: parallel
 
 seed: 0                 # drives numpy, torch, the environment and its action space
@@ -28,6 +29,8 @@ eval:
   test_episodes: 500
   select_best: true     # test and export the network of the best validation (else the last one)
   attention_gif: true   # one test episode drawn with each human's attention weight
+  env: {}               # overrides of `env` for validation and test episodes (conf/experiment/real_crowds.yaml
+  #                       tests on held-out recording time: env.replay.span)
 plots: true
 
 hydra:

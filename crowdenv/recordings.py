@@ -37,7 +37,9 @@ class ReplayConfig:
     (0, -circle_radius) and goal (0, +circle_radius), the recording centred on the origin and turned by a
     random angle) or ``pedestrian`` (one recorded pedestrian, removed from the crowd: the ego takes over its
     start and goal). ``fold``: the stage 2 fold a run belongs to; a recording that is some fold's test scene
-    is refused unless it is not that fold's.
+    is refused unless it is not that fold's. ``span``: the fractions [start, end] of every recording's time
+    that clips are drawn from; an episode sees nobody outside it, so a run can train on [0, 0.75] and be
+    validated and tested on [0.75, 1] (pipelines.stage1_rl's ``eval.env``).
     """
 
     recordings: list = field(default_factory=lambda: ["uni_examples", "crowds_zara03"])
@@ -50,6 +52,7 @@ class ReplayConfig:
     min_ego_travel: float = 3.0   # m a pedestrian ego must walk in its clip
     min_ego_time: float = 5.0     # s a pedestrian ego must stay in the scene
     max_episode_draws: int = 200  # clips drawn before a reset gives up (the error names these settings)
+    span: list = field(default_factory=lambda: [0.0, 1.0])  # the part of each recording clips come from
 
     def __post_init__(self) -> None:
         if isinstance(self.recordings, str) or not list(self.recordings):
@@ -77,7 +80,18 @@ class ReplayConfig:
         if isinstance(self.max_episode_draws, bool) or not isinstance(self.max_episode_draws, int) \
                 or self.max_episode_draws < 1:
             raise ValueError(f"EnvConfig.replay.max_episode_draws must be an int >= 1, got {self.max_episode_draws!r}")
+        span = self.span
+        if isinstance(span, str) or not hasattr(span, "__len__") or len(span) != 2 \
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in span) \
+                or not 0.0 <= float(span[0]) < float(span[1]) <= 1.0:
+            raise ValueError(f"EnvConfig.replay.span must be [start, end] fractions of each recording with "
+                             f"0 <= start < end <= 1, got {span!r}")
+        self.span = [float(span[0]), float(span[1])]
         check_fold_rule(self.recordings, self.fold)
+
+    def window(self, duration: float) -> tuple[float, float]:
+        """The seconds of a recording of ``duration`` s that clips may use: nothing outside reaches an episode."""
+        return self.span[0] * duration, self.span[1] * duration
 
 
 def check_fold_rule(recordings: list[str], fold: str | None) -> None:

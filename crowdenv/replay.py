@@ -121,11 +121,15 @@ class ReplayEnv(CrowdEnv):
             weights = np.array([max(r.duration, cfg.time_step) for r in self.recordings])
             rec = self.recordings[int(rng.choice(len(self.recordings), p=weights / weights.sum()))]
         span = (self._clip_steps - 1) * cfg.time_step
-        latest = max(rec.duration - span, 0.0)
-        start = float(options["start"]) if "start" in options else float(rng.uniform(0.0, latest))
-        if not 0.0 <= start <= rec.duration:
-            raise ValueError(f"reset option start={start} is outside recording {rec.name} (0 to {rec.duration} s)")
-        clip = rec.at(start + cfg.time_step * np.arange(self._clip_steps))  # (S + 2, P, 2)
+        first, last = replay.window(rec.duration)
+        latest = max(last - span, first)
+        start = float(options["start"]) if "start" in options else float(rng.uniform(first, latest))
+        if not first <= start <= last:
+            raise ValueError(f"reset option start={start} is outside recording {rec.name}'s replay.span "
+                             f"({first:g} to {last:g} s)")
+        times = start + cfg.time_step * np.arange(self._clip_steps)
+        clip = rec.at(times)  # (S + 2, P, 2)
+        clip[times > last + 1e-9] = np.nan  # nobody from beyond the span's end
         in_clip = np.isfinite(clip[:-1, :, 0]).any(axis=0)
         clip = clip[:, in_clip]
         angle = float(rng.uniform(0.0, 2.0 * math.pi)) if replay.rotate else 0.0

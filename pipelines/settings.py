@@ -37,6 +37,12 @@ def stage1_settings(cfg: DictConfig) -> Stage1Settings:
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ConfigError(f"seed must be a non-negative int, got {seed!r}")
     env = build(EnvConfig, cfg.env, "env")
+    eval_overrides = cfg.eval.get("env")
+    eval_env = None
+    if eval_overrides:
+        if not OmegaConf.is_dict(eval_overrides):
+            raise ConfigError(f"eval.env must be a mapping of env overrides, got {eval_overrides!r}")
+        eval_env = build(EnvConfig, OmegaConf.merge(cfg.env, eval_overrides), "eval.env")
     spec = build(FeatureSpec, cfg.features, "features")
     network = OmegaConf.to_container(cfg.network, resolve=True)
     for key in ("mlp1_dims", "mlp2_dims", "attention_dims", "mlp3_dims"):
@@ -66,7 +72,7 @@ def stage1_settings(cfg: DictConfig) -> Stage1Settings:
         val_episodes=int(cfg.eval.val_episodes), test_episodes=int(cfg.eval.test_episodes),
         attention_gif=bool(cfg.eval.attention_gif), plots=bool(cfg.plots), num_threads=threads,
         select_best=bool(cfg.eval.get("select_best", True)),
-        dqn_checkpoint_every_steps=int(every_steps) if dqn is not None else 10_000,
+        dqn_checkpoint_every_steps=int(every_steps) if dqn is not None else 10_000, eval_env=eval_env,
     )
 
 

@@ -96,3 +96,19 @@ def test_a_composed_config_unpickles_in_a_fresh_process(compose):
                           cwd=REPO, timeout=120)
     assert done.returncode == 0, done.stderr.decode()[-2000:]
     assert done.stdout.decode().split() == ["SyntheticDataSchema", "synthetic"]
+
+
+def test_the_real_crowds_experiment_tests_on_held_out_recording_time(compose):
+    """experiment=real_crowds trains on the first three quarters of each recording and validates and tests on
+    the last quarter: the eval env is the training env with only the span changed."""
+    from pipelines.settings import stage1_settings
+
+    settings = stage1_settings(compose("stage1", ["experiment=real_crowds"]))
+    train, held_out = settings.env, settings.eval_env
+    assert train.scenario == held_out.scenario == "replay" and train.replay.ego == "pedestrian"
+    assert train.replay.span == [0.0, 0.75] and held_out.replay.span == [0.75, 1.0]
+    assert {**vars(train.replay), "span": None} == {**vars(held_out.replay), "span": None}
+    assert settings.rl.batches_per_episode == 20 and settings.rl.episodes == 4000
+    assert stage1_settings(compose("stage1", [])).eval_env is None
+    with pytest.raises(ConfigError, match="eval.env"):
+        stage1_settings(compose("stage1", ["experiment=real_crowds", "eval.env.replay.span=[0.5,0.4]"]))

@@ -200,7 +200,9 @@ def test_the_fold_rule_and_bad_settings_name_the_key():
                        ({"recordings": ["biwi_eth"], "fold": "eth"}, "test scene of replay.fold=eth"),
                        ({"recordings": ["zara9"]}, "unknown"), ({"mode": "walk"}, "replay.mode"),
                        ({"ego": "dog"}, "replay.ego"), ({"react_distance": 0}, "react_distance"),
-                       ({"fold": "moon"}, "replay.fold"), ({"min_ego_travel": -1}, "min_ego_travel")):
+                       ({"fold": "moon"}, "replay.fold"), ({"min_ego_travel": -1}, "min_ego_travel"),
+                       ({"span": [0.5, 0.5]}, "replay.span"), ({"span": [0.0, 1.2]}, "replay.span"),
+                       ({"span": "0,1"}, "replay.span"), ({"span": [0.2]}, "replay.span")):
         with pytest.raises(ValueError, match=words):
             ReplayConfig(**bad)
     ReplayConfig(recordings=["biwi_eth", "uni_examples"], fold="hotel")  # eth's test scene trains hotel's fold
@@ -216,6 +218,24 @@ def test_the_fold_rule_and_bad_settings_name_the_key():
     hard = ReplayEnv(replay={"ego": "pedestrian", "min_ego_travel": 500.0, "max_episode_draws": 3})
     with pytest.raises(ValueError, match="min_ego_travel=500.0"):
         hard.reset(seed=0)
+
+
+def test_a_span_keeps_every_episode_inside_its_part_of_the_recordings():
+    """Clips start inside the span and nobody from beyond its end appears, so training on [0, 0.75] and testing
+    on [0.75, 1] share no recorded moment."""
+    for span in ([0.0, 0.75], [0.75, 1.0]):
+        env = replay_env(span=span, ego="pedestrian")
+        durations = {rec.name: rec.duration for rec in env.recordings}
+        for seed in range(12):
+            _, info = env.reset(seed=seed)
+            first, last = span[0] * durations[info["recording"]], span[1] * durations[info["recording"]]
+            assert first <= info["clip_start"] <= last
+            clip_end = info["clip_start"] + (env._clip_steps - 1) * env.config.time_step
+            beyond = env._sched[np.arange(env._clip_steps) * env.config.time_step + info["clip_start"] > last + 1e-9]
+            assert clip_end <= last + 1e-9 or np.isnan(beyond).all()
+    env = replay_env(span=[0.75, 1.0])
+    with pytest.raises(ValueError, match="replay.span"):
+        env.reset(seed=0, options={"recording": "crowds_zara03", "start": 10.0})
 
 
 def test_make_env_and_deepcopy():

@@ -21,3 +21,4 @@ replay:
   min_ego_travel: 3.0   # m a pedestrian ego must walk in its clip
   min_ego_time: 5.0     # s a pedestrian ego stays in the scene
   max_episode_draws: 200
+  span: [0.0, 1.0]      # the fractions of each recording's time clips come from (nobody outside reaches an episode)
