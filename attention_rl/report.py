@@ -86,6 +86,19 @@ def schedule_label(record: dict[str, Any], path: Path) -> str:
     return f"{label}, {schedule.get('dqn_timesteps')} DQN steps"
 
 
+def scene_labels(record: dict[str, Any]) -> dict[str, str]:
+    """A replay run's scenario and humans as the table shows them (the recordings' people, their mode, the ego's
+    kind, the part of each recording tested on); {} for the other scenarios (their own fields)."""
+    replay = record.get("replay")
+    if record.get("scenario") != "replay" or not isinstance(replay, dict):
+        return {}
+    span = replay.get("test_span") or [0.0, 1.0]
+    tested = ", ".join(replay.get("test_recordings") or [])
+    return {"scenario": f"replay ({replay.get('test_mode')}, {replay.get('ego')} ego; {tested} "
+                        f"{span[0]:g}-{span[1]:g})",
+            "human_num": f"recorded (<= {record.get('max_humans')} nearest)"}
+
+
 def collect_stage1_runs(sweep_dir: Path) -> pd.DataFrame:
     """One row per (run, tested policy)."""
     paths = find_stage1_runs(sweep_dir)
@@ -97,7 +110,7 @@ def collect_stage1_runs(sweep_dir: Path) -> pd.DataFrame:
         for policy, values in record["test"].items():
             trained = policy != "orca_demonstrator"
             rows.append({key: record[key] for key in SETTING_KEYS if key != "schedule"}
-                        | {"schedule": schedule_label(record, path)}
+                        | scene_labels(record) | {"schedule": schedule_label(record, path)}
                         | {"policy": policy, "seed": record["seed"], "source": str(path)}
                         | {m: values[m] for m in TEST_METRICS}
                         | {m: values.get(m, float("nan")) for m in OPTIONAL_METRICS}

@@ -113,8 +113,10 @@ def test_each_study_cell_sets_recipe_fusion_and_scorer(cell: str) -> None:
         assert settings.build_scorer() is None and settings.scorer_label is None
     elif kind == "trained":
         near = cfg.scorer.get("nearest_k")
-        assert settings.scorer_label == ("default" if near is None else f"default+nearest{near}")
-        assert (near is None) == (cell not in ("improved_embed_near5", "social_embed"))
+        stem = "real_crowds" if cell == "social_real_crowds" else "default"  # attention_rl/assets/scorer_real_crowds.pt
+        assert settings.scorer_label.replace(str(settings.scorer_path), stem) == \
+            (stem if near is None else f"{stem}+nearest{near}")
+        assert (near is None) == (cell not in ("improved_embed_near5", "social_embed", "social_real_crowds"))
     else:
         near = cfg.scorer.get("nearest_k")
         assert settings.scorer_label == (kind if near is None else f"{kind}+nearest{near}")
@@ -249,7 +251,9 @@ def test_duplicate_runs_of_one_cell_are_refused() -> None:
 def test_scorer_labels() -> None:
     assert scorer_label({"fusion": "none", "scorer": None}) == "default"
     assert scorer_label({"fusion": "embed", "scorer": "/x/attention_rl/assets/scorer.pt"}) == "default"
-    assert scorer_label({"fusion": "embed", "scorer": "/x/scorer_rl600.pt"}) == "scorer_rl600"
+    assert scorer_label({"fusion": "embed", "scorer": "/x/scorer_rl600.pt"}) == "rl600"
+    assert scorer_label({"fusion": "embed", "scorer": "/x/scorer_real_crowds.pt+nearest5"}) == "real_crowds+nearest5"
+    assert scorer_label({"fusion": "embed", "scorer": "/x/my_scorer.pt"}) == "my_scorer"
     assert scorer_label({"fusion": "embed", "scorer": "random"}) == "random"
     assert scorer_label({"fusion": "embed", "scorer": "default+nearest5"}) == "default+nearest5"
     assert scorer_label({"fusion": "embed", "scorer": "/x/attention_rl/assets/scorer.pt+nearest3"}) == "default+nearest3"

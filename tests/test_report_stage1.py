@@ -74,6 +74,23 @@ def test_different_schedules_are_not_pooled(tmp_path: Path) -> None:
                                      "3000 demos x 50 epochs, 20 RL episodes"}
 
 
+def test_replay_runs_are_kept_apart_by_what_they_were_tested_on(tmp_path: Path) -> None:
+    for name, span in (("held_out", [0.75, 1.0]), ("whole", [0.0, 1.0])):
+        run = write_run(tmp_path, name, 0, True, 0.9)
+        record = json.loads((run / "stage1_metrics.json").read_text())
+        record |= {"scenario": "replay", "max_humans": 20,
+                   "replay": {"recordings": ["uni_examples"], "mode": "replay", "ego": "pedestrian",
+                              "train_span": [0.0, 0.75], "test_recordings": ["uni_examples"],
+                              "test_mode": "replay", "test_span": span}}
+        (run / "stage1_metrics.json").write_text(json.dumps(record))
+    write_run(tmp_path, "circle", 0, True, 0.9)
+    table = summarise_stage1(collect_stage1_runs(tmp_path))
+    assert set(table.scenario) == {"circle_crossing", "replay (replay, pedestrian ego; uni_examples 0.75-1)",
+                                   "replay (replay, pedestrian ego; uni_examples 0-1)"}
+    assert set(table[table.scenario != "circle_crossing"].human_num) == {"recorded (<= 20 nearest)"}
+    assert set(table.n_runs) == {1}
+
+
 def test_schedule_falls_back_to_the_saved_hydra_config(tmp_path: Path) -> None:
     run = write_run(tmp_path, "old", 0, True, 0.99, schedule=None)
     (run / ".hydra").mkdir()

@@ -38,6 +38,11 @@ COMPARISONS = [
     ("embed nearest-5 - embed", ("embed", "default+nearest5"), ("embed", "default")),
     # issue 22's re-run (conf/study/social_*.yaml): the recipe attends to the 5 nearest, the control's scorer too
     ("embed nearest-5 - random scorer nearest-5", ("embed", "default+nearest5"), ("embed", "random+nearest5")),
+    # issue 24's scorer trained among recorded pedestrians (conf/study/social_real_crowds.yaml)
+    ("real_crowds nearest-5 - random scorer nearest-5", ("embed", "real_crowds+nearest5"),
+     ("embed", "random+nearest5")),
+    ("real_crowds nearest-5 - embed nearest-5", ("embed", "real_crowds+nearest5"), ("embed", "default+nearest5")),
+    ("real_crowds nearest-5 - none", ("embed", "real_crowds+nearest5"), ("none", "default")),
 ]
 METRICS = ("ade", "fde", "ade_interacting")  # the paired differences
 DEFAULT_GRID_SIDE = 4.0  # metres: conf/predictor/social_lstm.yaml's neighborhood_size (a run's tag names another)
@@ -45,14 +50,15 @@ DEFAULT_GRID_SIDE = 4.0  # metres: conf/predictor/social_lstm.yaml's neighborhoo
 
 def scorer_label(record: dict[str, Any]) -> str:
     """``default`` (stage 1's shipped scorer, and every fusion=none run), ``random``, ``distance``, or the
-    stem of another scorer file; ``+nearest<k>`` when it attended to the k nearest neighbours only."""
+    stem of another scorer file less its ``scorer_`` prefix (``attention_rl/assets/scorer_real_crowds.pt`` is
+    ``real_crowds``); ``+nearest<k>`` when it attended to the k nearest neighbours only."""
     if record.get("fusion") in (None, "none"):
         return "default"
     value = str(record.get("scorer") or "default")
     value, plus, limit = value.partition("+")
     if value not in ("default", "random", "distance"):
         value = Path(value).stem
-        value = "default" if value == "scorer" else value
+        value = "default" if value == "scorer" else value.removeprefix("scorer_")
     return value + plus + limit
 
 
