@@ -6,6 +6,8 @@ only the value head of :class:`ValueNetwork` sees the goal.
 
 from __future__ import annotations
 
+import math
+
 from typing import Sequence
 
 import gymnasium as gym
@@ -96,7 +98,7 @@ class AttentionScorer(nn.Module):
         mask = features.pair_mask
         pair = features.pair_feats
         P = mask.shape[-1]
-        N = mask[..., 0].numel() if P else int(torch.tensor(mask.shape[:-1]).prod())
+        N = math.prod(mask.shape[:-1])  # plain ints (symbolic under torch.compile): no graph break at P = 0
         x = torch.cat((features.self_feats[..., :, None, :].expand(*pair.shape[:-1], SELF_DIM), pair,
                        features.maps), dim=-1)
         if x.shape[-1] != self.input_dim:
