@@ -1,0 +1,3 @@
+- experiment=real_crowds
+- seed=0
+- resume=true
