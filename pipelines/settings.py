@@ -42,7 +42,8 @@ def stage1_settings(cfg: DictConfig) -> Stage1Settings:
     if eval_overrides:
         if not OmegaConf.is_dict(eval_overrides):
             raise ConfigError(f"eval.env must be a mapping of env overrides, got {eval_overrides!r}")
-        eval_env = build(EnvConfig, OmegaConf.merge(cfg.env, eval_overrides), "eval.env")
+        untyped = OmegaConf.create(OmegaConf.to_container(cfg.env, resolve=True))  # errors name eval.env.<key>
+        eval_env = build(EnvConfig, OmegaConf.merge(untyped, eval_overrides), "eval.env")
     spec = build(FeatureSpec, cfg.features, "features")
     network = OmegaConf.to_container(cfg.network, resolve=True)
     for key in ("mlp1_dims", "mlp2_dims", "attention_dims", "mlp3_dims"):

@@ -112,3 +112,5 @@ def test_the_real_crowds_experiment_tests_on_held_out_recording_time(compose):
     assert stage1_settings(compose("stage1", [])).eval_env is None
     with pytest.raises(ConfigError, match="eval.env"):
         stage1_settings(compose("stage1", ["experiment=real_crowds", "eval.env.replay.span=[0.5,0.4]"]))
+    with pytest.raises(ConfigError, match="eval.env.foo"):
+        stage1_settings(compose("stage1", ["+eval.env.foo=1"]))
