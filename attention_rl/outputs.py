@@ -27,8 +27,7 @@ def _scene_settings(settings: Stage1Settings) -> dict[str, Any]:
     """What a replay run played among: the recordings, mode, ego and the spans of training and of testing."""
     if settings.env.scenario != "replay":
         return {}
-    tested = settings.eval_env if settings.eval_env is not None else settings.env
-    replay, tested_replay = settings.env.replay, tested.replay
+    replay, tested_replay = settings.env.replay, settings.tested_env.replay
     return {"max_humans": settings.env.max_humans,
             "replay": {"recordings": list(replay.recordings), "mode": replay.mode, "ego": replay.ego,
                        "train_span": list(replay.span), "test_recordings": list(tested_replay.recordings),

@@ -93,6 +93,11 @@ class Stage1Settings:
     eval_env: EnvConfig | None = None  # validation and test episodes' env (eval.env overrides); None: env's
 
     @property
+    def tested_env(self) -> EnvConfig:
+        """The env of the validation and test episodes: ``eval_env`` when set, else the training env."""
+        return self.eval_env if self.eval_env is not None else self.env
+
+    @property
     def gamma(self) -> float:
         """The discount of the phase after imitation (what tests and decisions use)."""
         return self.rl.gamma if self.rl is not None else self.dqn.gamma
@@ -131,7 +136,7 @@ def schedule_of(settings: Stage1Settings) -> dict[str, int]:
 def make_env(settings: Stage1Settings, render: bool = False, evaluation: bool = False) -> CrowdEnv:
     """The run's env: CrowdNav's scenarios, or recorded pedestrians (env=replay, crowdenv.replay); with
     ``evaluation`` the one validation and test episodes play in (``eval.env``: e.g. held-out recording time)."""
-    config = settings.eval_env if evaluation and settings.eval_env is not None else settings.env
+    config = settings.tested_env if evaluation else settings.env
     return make_crowd_env(config, render_mode="rgb_array" if render else None)
 
 
