@@ -18,6 +18,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from attention_rl.helper import EpisodeHelper, RemotePolicy, split_seeds
 from attention_rl.networks import ValueNetwork
 from attention_rl.obs import ego_v_pref
 from attention_rl.obs_layout import EGO_GOAL, POS
@@ -137,11 +138,29 @@ def markdown_table(df: pd.DataFrame, digits: int = 3) -> str:
     return "\n".join(lines) + "\n"
 
 
+def run_shared_episodes(env: Any, policy: Policy, seeds: Sequence[int], gamma: float, name: str,
+                        helper: EpisodeHelper, remote: RemotePolicy) -> pd.DataFrame:
+    """:func:`run_episodes`, the second half of the seeds played by the ``helper`` process meanwhile
+    (``remote`` is the same policy as ``policy``); the rows in seed order, as one process gives them."""
+    mine, theirs = split_seeds(seeds)
+    if theirs:
+        helper.submit_episodes(remote, theirs, gamma)
+    rows = [run_episode(env, policy, s, gamma) for s in mine]
+    df = pd.DataFrame(rows + (helper.result() if theirs else []))
+    df.insert(0, "policy", name)
+    return df
+
+
 def evaluate(env: Any, policies: Mapping[str, Policy], seeds: Sequence[int], gamma: float = 0.9,
-             out_dir: str | Path | None = None) -> pd.DataFrame:
+             out_dir: str | Path | None = None, helper: EpisodeHelper | None = None,
+             remote: Mapping[str, RemotePolicy] | None = None) -> pd.DataFrame:
     """Run every policy on the same seeds; summary DataFrame (index = policy). With ``out_dir``
-    writes summary.csv, summary.md and episodes.csv there."""
-    per_episode = [run_episodes(env, pol, seeds, gamma, name) for name, pol in policies.items()]
+    writes summary.csv, summary.md and episodes.csv there. With a ``helper`` process, the policies named in
+    ``remote`` (their picklable form) have half of their episodes played there (the same figures)."""
+    remote = remote or {}
+    per_episode = [run_shared_episodes(env, pol, seeds, gamma, name, helper, remote[name])
+                   if helper is not None and name in remote else run_episodes(env, pol, seeds, gamma, name)
+                   for name, pol in policies.items()]
     summary = pd.DataFrame({name: summarize(df) for name, df in zip(policies, per_episode)}).T
     summary.index.name = "policy"
     summary["episodes"] = summary["episodes"].astype(int)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 import numpy as np
 import torch
@@ -17,6 +17,7 @@ from torch import nn
 
 from attention_rl.checks import require_choice, require_int, require_positive, require_range
 from attention_rl.features import FeatureSpec
+from attention_rl.helper import EpisodeHelper, split_seeds
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
 from attention_rl.obs import ego_v_pref, observation_features
@@ -107,12 +108,24 @@ def demonstration_episode(env: Any, seed: int | None, random_action_prob: float 
 
 
 def collect_demonstrations(env: Any, episodes: int, memory: ReplayMemory, gamma: float, seed: int = 0,
-                           random_action_prob: float = 0.0) -> dict[str, float]:
-    """Run ``episodes`` ORCA episodes into ``memory`` (with Monte-Carlo values); return their stats."""
+                           random_action_prob: float = 0.0, helper: EpisodeHelper | None = None
+                           ) -> dict[str, float]:
+    """Run ``episodes`` ORCA episodes into ``memory`` (with Monte-Carlo values); return their stats. With a
+    ``helper`` process the second half is played there meanwhile; the memory is filled in episode order all
+    the same."""
     counts = {"success": 0, "collision": 0, "timeout": 0}
     steps = 0
-    for e in range(episodes):
-        ep = demonstration_episode(env, episode_seed(seed, e, DEMO_STREAM), random_action_prob)
+    seeds = [episode_seed(seed, e, DEMO_STREAM) for e in range(episodes)]
+    mine, theirs = split_seeds(seeds) if helper is not None else (seeds, [])
+    if theirs:
+        helper.submit_demonstrations(theirs, random_action_prob)
+
+    def in_order() -> Iterator[Episode]:  # this process's half while the helper plays its own, then the helper's
+        yield from (demonstration_episode(env, s, random_action_prob) for s in mine)
+        if theirs:
+            yield from helper.result()
+
+    for ep in in_order():
         disc = step_discount(gamma, ep.time_step, ep.v_pref)
         values = discounted_returns(ep.rewards, disc)
         # a timed-out demonstration ends its bootstrap too (RLConfig.timeout_terminal); imitation itself
@@ -167,15 +180,17 @@ class ImitationResult:
 
 
 def run_imitation(env: Any, net: ValueNetwork, config: ImitationConfig, memory: ReplayMemory | None = None,
-                  logger: Logger | None = None, capacity: int = 100_000) -> ImitationResult:
-    """Collect ``config.episodes`` ORCA demonstrations, then fit ``net`` to their values for
-    ``config.epochs`` epochs (MSE). The memory is returned so RL can keep the demonstrations."""
+                  logger: Logger | None = None, capacity: int = 100_000, helper: EpisodeHelper | None = None
+                  ) -> ImitationResult:
+    """Collect ``config.episodes`` ORCA demonstrations (half of them in the ``helper`` process, if given), then
+    fit ``net`` to their values for ``config.epochs`` epochs (MSE). The memory is returned so RL can keep the
+    demonstrations."""
     spec = net.spec
     if memory is None:
         memory = ReplayMemory(capacity, env.observation_space["humans"].shape[0], spec=spec)
     t0 = time.perf_counter()
     stats = collect_demonstrations(env, config.episodes, memory, config.gamma, config.seed,
-                                   config.random_action_prob)
+                                   config.random_action_prob, helper)
     t1 = time.perf_counter()
     optimizer = make_optimizer(net.parameters(), config.optimizer, config.lr, config.momentum)
     loss_fn = regression_loss(net, config.compile)

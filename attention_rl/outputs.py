@@ -17,6 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from attention_rl.evaluate import EvalConfig, eval_seeds, evaluate, orca_policy
+from attention_rl.helper import RemotePolicy
 from attention_rl.scorer import code_revision, export_scorer
 from attention_rl.training import Stage1Result, Stage1Settings, schedule_of
 
@@ -42,8 +43,11 @@ def test_and_export(settings: Stage1Settings, result: Stage1Result, config: Mapp
     gamma = settings.gamma
     log.info("test: %d episodes for the trained policy and the ORCA demonstrator", settings.test_episodes)
     test_cfg = EvalConfig(episodes=settings.test_episodes, seed=settings.seed, gamma=gamma)
+    remote = {"orca_demonstrator": RemotePolicy("orca")}  # what the helper process can play half of
+    if result.remote_policy is not None:
+        remote[settings.algo] = result.remote_policy
     summary = evaluate(result.eval_env, {settings.algo: result.policy, "orca_demonstrator": orca_policy()},
-                       eval_seeds(test_cfg), gamma, out_dir=run_dir / "eval")
+                       eval_seeds(test_cfg), gamma, out_dir=run_dir / "eval", helper=result.helper, remote=remote)
     log.info("test results:\n%s", (run_dir / "eval" / "summary.md").read_text())
     clock = result.clock
     metrics = {"algo": settings.algo, "seed": settings.seed, "ego_visible": settings.env.ego_visible,

@@ -46,6 +46,7 @@ from attention_rl.artifacts import (
 )
 from attention_rl.evaluate import EvalConfig, eval_seeds, evaluate, greedy_policy
 from attention_rl.features import FeatureSpec
+from attention_rl.helper import EpisodeHelper, RemotePolicy
 from attention_rl.imitation import ImitationConfig, run_imitation
 from attention_rl.memory import ReplayMemory
 from attention_rl.networks import ValueNetwork
@@ -91,6 +92,7 @@ class Stage1Settings:
     select_best: bool = True
     dqn_checkpoint_every_steps: int = 10_000
     eval_env: EnvConfig | None = None  # validation and test episodes' env (eval.env overrides); None: env's
+    helper_process: bool = False  # half of the demonstrations, validation and test episodes in a second process
 
     @property
     def tested_env(self) -> EnvConfig:
@@ -144,6 +146,14 @@ def make_network(settings: Stage1Settings) -> ValueNetwork:
     return ValueNetwork(settings.spec, **settings.network)
 
 
+def make_helper(settings: Stage1Settings) -> EpisodeHelper | None:
+    """The second process of ``helper_process`` (attention_rl.helper), deciding as this one does."""
+    if not settings.helper_process:
+        return None
+    compiled = bool(settings.rl.compile) if settings.rl is not None else False
+    return EpisodeHelper(functools.partial(make_env, settings), functools.partial(make_network, settings), compiled)
+
+
 # ------------------------------------------------------------------------------------------------
 # checkpoints a resumed run continues from: validated before anything is restored
 # ------------------------------------------------------------------------------------------------
@@ -179,7 +189,8 @@ def restore(path: Path, what: str, apply: Callable[[], Any]) -> None:
 # imitation (checkpointed as one unit: demonstrations are cheap to redo, but we keep them anyway)
 # ------------------------------------------------------------------------------------------------
 def imitation_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, ckpt_dir: Path,
-                    logger: Logger, clock: RunClock) -> tuple[ReplayMemory, dict[str, Any]]:
+                    logger: Logger, clock: RunClock, helper: EpisodeHelper | None = None
+                    ) -> tuple[ReplayMemory, dict[str, Any]]:
     path = ckpt_dir / "imitation.pt"
     capacity = settings.rl.capacity if settings.rl else 100_000
     if settings.resume and path.exists():
@@ -191,7 +202,7 @@ def imitation_phase(settings: Stage1Settings, env: CrowdEnv, net: ValueNetwork, 
         log.info("resume: imitation restored from %s", path)
         return memory, dict(state["summary"])
     log.info("imitation: %d ORCA demonstrations, %d epochs", settings.imitation.episodes, settings.imitation.epochs)
-    result = run_imitation(env, net, settings.imitation, logger=logger, capacity=capacity)
+    result = run_imitation(env, net, settings.imitation, logger=logger, capacity=capacity, helper=helper)
     summary = {"epoch_losses": [float(x) for x in result.epoch_losses],
                "demo_stats": {k: float(v) for k, v in result.demo_stats.items()},
                "seconds_collect": result.seconds_collect, "seconds_train": result.seconds_train}
@@ -214,8 +225,8 @@ def validation_seeds_config(settings: Stage1Settings) -> EvalConfig:
 
 
 def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: ValueNetwork,
-             memory: ReplayMemory | None, run_dir: Path, ckpt_dir: Path, logger: Logger, clock: RunClock
-             ) -> tuple[RLTrainer, list[dict[str, Any]]]:
+             memory: ReplayMemory | None, run_dir: Path, ckpt_dir: Path, logger: Logger, clock: RunClock,
+             helper: EpisodeHelper | None = None) -> tuple[RLTrainer, list[dict[str, Any]]]:
     """Train (or continue training) SARL to ``settings.rl.episodes``; returns the trainer and the
     validation records. A non-finite TD loss raises RLDivergedError with rl.pt still the last good one."""
     cfg = settings.rl
@@ -260,7 +271,7 @@ def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: V
             progress.set_postfix(event=row["event"], eps=f"{row['epsilon']:.2f}", loss=f"{row['loss']:.4f}",
                                  refresh=False)
             if trainer.episode % settings.eval_every == 0 or trainer.episode == cfg.episodes:
-                validate(settings, eval_env, net, trainer, validations, ckpt_dir, logger)
+                validate(settings, eval_env, net, trainer, validations, ckpt_dir, logger, helper)
                 save()
             elif trainer.episode % every_ckpt == 0:
                 save()
@@ -274,12 +285,14 @@ def rl_phase(settings: Stage1Settings, env: CrowdEnv, eval_env: CrowdEnv, net: V
 
 
 def validate(settings: Stage1Settings, eval_env: CrowdEnv, net: ValueNetwork, trainer: RLTrainer,
-             validations: list[dict[str, Any]], ckpt_dir: Path, logger: Logger) -> dict[str, Any]:
-    """Greedy episodes on the validation seeds; the record is appended to ``validations`` and the
-    network is kept as ``best_net.pt`` when it beats every earlier record."""
+             validations: list[dict[str, Any]], ckpt_dir: Path, logger: Logger, helper: EpisodeHelper | None = None
+             ) -> dict[str, Any]:
+    """Greedy episodes on the validation seeds (half of them in the ``helper`` process, if given); the record
+    is appended to ``validations`` and the network is kept as ``best_net.pt`` when it beats every earlier one."""
     cfg = settings.rl
     summary = evaluate(eval_env, {"sarl_greedy": greedy_policy(net, cfg.gamma)},
-                       eval_seeds(validation_seeds_config(settings)), cfg.gamma)
+                       eval_seeds(validation_seeds_config(settings)), cfg.gamma, helper=helper,
+                       remote={"sarl_greedy": RemotePolicy("greedy", net.state_dict())})
     record = {"episode": trainer.episode, "epsilon": epsilon_at(cfg, trainer.episode - 1),
               **summary.loc["sarl_greedy"].to_dict()}
     validations.append({k: float(v) for k, v in record.items()})
@@ -438,6 +451,13 @@ class Stage1Result:
     attention: dict[str, float] = dataclasses.field(default_factory=dict)
     history: pd.DataFrame = dataclasses.field(default_factory=pd.DataFrame)
     validations: pd.DataFrame = dataclasses.field(default_factory=pd.DataFrame)
+    helper: EpisodeHelper | None = None  # the helper process, for the test episodes; close() ends it
+    remote_policy: RemotePolicy | None = None  # ``policy`` as the helper plays it (None: only this process can)
+
+    def close(self) -> None:
+        if self.helper is not None:
+            self.helper.close()
+            self.helper = None
 
 
 def train_stage1(settings: Stage1Settings, run_dir: Path) -> Stage1Result:
@@ -454,13 +474,26 @@ def train_stage1(settings: Stage1Settings, run_dir: Path) -> Stage1Result:
     eval_env = make_env(settings, evaluation=True)
     net = make_network(settings)
     logger = make_logger(run_dir / "logs")
-    memory, imitation_summary = imitation_phase(settings, env, net, ckpt_dir, logger, clock)
+    helper = make_helper(settings)
+    try:
+        return _train(settings, run_dir, ckpt_dir, env, eval_env, net, logger, clock, helper)
+    except BaseException:
+        if helper is not None:
+            helper.close()
+        raise
+
+
+def _train(settings: Stage1Settings, run_dir: Path, ckpt_dir: Path, env: CrowdEnv, eval_env: CrowdEnv,
+           net: ValueNetwork, logger: Logger, clock: RunClock, helper: EpisodeHelper | None) -> Stage1Result:
+    memory, imitation_summary = imitation_phase(settings, env, net, ckpt_dir, logger, clock, helper)
 
     if settings.algo != "sarl":
         model = dqn_phase(settings, env, net, run_dir, ckpt_dir, logger, clock)
-        return Stage1Result(dqn_policy(model), dqn_scorer(model), net, eval_env, clock, imitation_summary)
+        return Stage1Result(dqn_policy(model), dqn_scorer(model), net, eval_env, clock, imitation_summary,
+                            helper=helper)
 
-    trainer, validation_rows = rl_phase(settings, env, eval_env, net, memory, run_dir, ckpt_dir, logger, clock)
+    trainer, validation_rows = rl_phase(settings, env, eval_env, net, memory, run_dir, ckpt_dir, logger, clock,
+                                        helper)
     selected_episode = select_best_network(net, ckpt_dir) if settings.select_best else None
     if selected_episode is not None:
         log.info("testing and exporting the best validated network (RL episode %d)", selected_episode)
@@ -471,4 +504,5 @@ def train_stage1(settings: Stage1Settings, run_dir: Path) -> Stage1Result:
         log.warning("the attention scorer is (nearly) uniform: its logits do not depend on the neighbour; "
                     "stage 2 will get uniform weights (try a smaller algo.imitation.lr)")
     return Stage1Result(greedy_policy(net, settings.gamma), net, net, eval_env, clock, imitation_summary,
-                        selected_episode, spread, pd.DataFrame(trainer.history), pd.DataFrame(validation_rows))
+                        selected_episode, spread, pd.DataFrame(trainer.history), pd.DataFrame(validation_rows),
+                        helper, RemotePolicy("greedy", net.state_dict()))

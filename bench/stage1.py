@@ -1,6 +1,6 @@
 """Stage-1 speed against the issue's floors, and the projected wall time of the paper-scale run.
 
-Run: ``.venv/bin/python -m bench.stage1 [--demo-episodes 40] [--rl-episodes 20] [--threads 1]``.
+Run: ``.venv/bin/python -m bench.stage1 [--demo-episodes 40] [--rl-episodes 20] [--threads 1] [--batches 20]``.
 
 Measured here: ORCA demonstrations per second (with their features stored), one imitation epoch
 (measured on ``--demo-episodes`` demonstrations, extrapolated to 3,000 episodes' worth of states),
@@ -68,6 +68,9 @@ def main() -> None:
                          "algo.imitation.compile; the paper preset's default)")
     ap.add_argument("--actor-process", action=argparse.BooleanOptionalAction, default=True,
                     help="project the RL phase with the episodes played beside the learner (default)")
+    ap.add_argument("--helper-process", action=argparse.BooleanOptionalAction, default=True,
+                    help="project the demonstrations, validation and test with half of their episodes played by "
+                         "the helper process meanwhile (helper_process, the paper preset's default)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -168,18 +171,20 @@ def main() -> None:
 
     # projection
     n_val = paper["rl_episodes"] // paper["val_every"]
+    shared = 0.5 if args.helper_process else 1.0  # two processes play the halves of these episodes at once
     parts = {
-        "IL collect": paper["demo_episodes"] * demo_s,
+        "IL collect": paper["demo_episodes"] * demo_s * shared,
         "IL epochs": paper["epochs"] * epoch_s,
         "RL episodes": paper["rl_episodes"] * (rl_ep_piped_s if args.actor_process else rl_ep_s),
-        "validation": n_val * paper["val_episodes"] * greedy_ep_s,
-        "test": paper["test_episodes"] * (greedy_ep_s + orca_ep_s),
+        "validation": n_val * paper["val_episodes"] * greedy_ep_s * shared,
+        "test": paper["test_episodes"] * (greedy_ep_s + orca_ep_s) * shared,
     }
     total = sum(parts.values())
     total_cpu = total - parts["RL episodes"] * (1.0 - rl_cpu_share)
     print(f"\nprojected paper-scale run ({paper['demo_episodes']} demos, {paper['epochs']} epochs, "
           f"{paper['rl_episodes']} RL episodes x {paper['batches']} batches, {n_val} x {paper['val_episodes']} "
-          f"validation, {paper['test_episodes']} + {paper['test_episodes']} test):")
+          f"validation, {paper['test_episodes']} + {paper['test_episodes']} test"
+          f"{'; demonstrations, validation and test shared with the helper process' if args.helper_process else ''}):")
     for k, v in parts.items():
         print(f"  {k:12s} {v / 60:7.1f} min")
     print(f"  {'total':12s} {total / 3600:7.2f} h on {args.threads} thread(s); floor {RUN_FLOOR_HOURS} h "

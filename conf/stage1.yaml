@@ -14,6 +14,8 @@ defaults:
 seed: 0                 # drives numpy, torch, the environment and its action space
 resume: false           # continue a killed run (same run dir) from its last checkpoint
 num_threads: 1          # torch threads: the networks are small, one thread per run is fastest
+helper_process: true    # a second process plays half of the demonstrations and of every validation and test
+#                         (attention_rl/helper.py: the second core is idle there otherwise; the same figures)
 features:               # the stage 1 / stage 2 feature contract (attention_rl.features.FeatureSpec)
   cell_count: 4
   cell_size: 1.0

@@ -64,6 +64,9 @@ def stage1_settings(cfg: DictConfig) -> Stage1Settings:
         dqn = build(DQNConfig, dqn_values | {"seed": seed}, "algo.dqn")
     require_int({"every_episodes": cfg.eval.every_episodes, "val_episodes": cfg.eval.val_episodes,
                  "test_episodes": cfg.eval.test_episodes}, "eval")
+    helper_process = cfg.get("helper_process", False)
+    if not isinstance(helper_process, bool):
+        raise ConfigError(f"helper_process must be true or false, got {helper_process!r}")
     threads = cfg.get("num_threads", 1)
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ConfigError(f"num_threads must be an int >= 1, got {threads!r}")
@@ -74,6 +77,7 @@ def stage1_settings(cfg: DictConfig) -> Stage1Settings:
         attention_gif=bool(cfg.eval.attention_gif), plots=bool(cfg.plots), num_threads=threads,
         select_best=bool(cfg.eval.get("select_best", True)),
         dqn_checkpoint_every_steps=int(every_steps) if dqn is not None else 10_000, eval_env=eval_env,
+        helper_process=helper_process,
     )
 
 

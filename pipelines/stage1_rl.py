@@ -41,7 +41,10 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     settings = stage1_settings(cfg)
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     result = train_stage1(settings, run_dir)
-    metrics = test_and_export(settings, result, OmegaConf.to_container(cfg, resolve=True), run_dir)
+    try:
+        metrics = test_and_export(settings, result, OmegaConf.to_container(cfg, resolve=True), run_dir)
+    finally:
+        result.close()  # the helper process (helper_process), once the test episodes are played
     if settings.plots and settings.algo == "sarl":
         plot_training_curves(result.history, result.validations, run_dir / "training_curves.png")
     if settings.attention_gif and settings.algo == "sarl":

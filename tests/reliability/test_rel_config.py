@@ -121,6 +121,7 @@ def test_stage2_refuses_a_missing_scorer_file(tmp_path):
     (["network.mlp1_dims=[150,0]"], ["network.mlp1_dims"]),
     (["+algo.rl.epsilon=0.3"], ["unknown config key", "algo.rl.epsilon"]),
     (["seed=-1"], ["seed"]),
+    (["helper_process=sometimes"], ["helper_process", "sometimes"]),
 ])
 def test_stage1_refuses(overrides, words):
     refused(stage1_settings, "stage1", S1 + overrides, *words)

@@ -11,3 +11,4 @@ eval:
   every_episodes: 20
   val_episodes: 10
   test_episodes: 30
+helper_process: false   # starting it costs more than it saves on a schedule this short
