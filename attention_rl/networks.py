@@ -7,7 +7,6 @@ only the value head of :class:`ValueNetwork` sees the goal.
 from __future__ import annotations
 
 import math
-
 from typing import Sequence
 
 import gymnasium as gym
