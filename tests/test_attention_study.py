@@ -299,31 +299,30 @@ def test_a_control_checkpoint_rebuilds_its_scorer_and_checks_it() -> None:
 
 
 def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_path: Path) -> None:
-    """results/attention_study.csv's (improved, zara1, embed, default+nearest5, 0) row and pipelines.evaluate on
-    the shipped predictor/assets/zara1_embed.pt agree: the shipped model is the study's seed-0 model of the
-    default recipe (the trained scorer on each target's 5 nearest neighbours), plus a multimodal head, and since
-    issue 22 the recipe's still rule (cv; the study's runs stayed still): evaluated with the study's rule it
-    gives the study's figures."""
+    """results/attention_study.csv's (improved, motion + collision 1, zara1, embed, default+nearest5, 1) row and
+    pipelines.evaluate on the shipped predictor/assets/zara1_embed.pt agree: the shipped model is the study's
+    social_embed seed-1 model (issue 22's recipe: the neighbours' motion, the collision hinge, the trained scorer
+    on each target's 5 nearest neighbours) plus a multimodal head fitted on its frozen encoder
+    (results/stage2/ship_social.sh), and the head leaves the deterministic figures as the study measured them."""
     import subprocess
     import sys
 
-    from attention_rl.artifacts import atomic_torch_save
     from predictor.training.checkpoint import load_checkpoint
 
     repo = Path(__file__).resolve().parents[1]
-    _, shipped = load_checkpoint(repo / "predictor" / "assets" / "zara1_embed.pt")
-    assert shipped["model_config"]["still_rule"] == "cv"
-    as_studied = tmp_path / "zara1_embed_stay.pt"
-    atomic_torch_save(shipped | {"model_config": shipped["model_config"] | {"still_rule": "stay"}}, as_studied)
+    shipped_path = repo / "predictor" / "assets" / "zara1_embed.pt"
+    _, shipped = load_checkpoint(shipped_path)
+    config = shipped["model_config"]
+    assert config["still_rule"] == "cv" and config["social_motion"] and config["modes"] == 20
     table = pd.read_csv(repo / "results" / "attention_study.csv")
-    row = table[(table.recipe == "improved") & (table.variant == "base") & (table.fold == "zara1") & (table.fusion == "embed")
-                & (table.scorer == "default+nearest5") & (table.seed == 0)]
-    assert len(row) == 1, "the study's seed-0 zara1 embed (nearest 5) run has not landed in results/attention_study.csv"
-    subprocess.run([sys.executable, "-m", "pipelines.evaluate", f"checkpoint={as_studied}", "data=eth_ucy",
+    row = table[(table.recipe == "improved") & (table.variant == "motion + collision 1") & (table.fold == "zara1")
+                & (table.fusion == "embed") & (table.scorer == "default+nearest5") & (table.seed == 1)]
+    assert len(row) == 1, "the study's social_embed seed-1 zara1 run has not landed in results/attention_study.csv"
+    subprocess.run([sys.executable, "-m", "pipelines.evaluate", f"checkpoint={shipped_path}", "data=eth_ucy",
                     "data.fold=zara1", "eval.per_type=false", f"hydra.run.dir={tmp_path / 'run'}"], cwd=repo,
                    check=True, capture_output=True)
     record = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    # the deterministic figures: the shipped model's 20 samples are its multimodal head's since issue 23
-    # (the head leaves the mean rollout untouched), the study's were Gaussian draws
+    # the deterministic figures: the shipped model's 20 samples are its multimodal head's, the study's were
+    # Gaussian draws (the head leaves the mean rollout untouched)
     for key in [c for c in STUDY_FIGURES if "best_of" not in c and "interacting" not in c]:
         assert record[key] == pytest.approx(float(row.iloc[0][key]), abs=2e-6), key

@@ -1,5 +1,5 @@
 # Hydra config of the run that made this model. Its command line was
-#   python -m pipelines.stage2_predict data.fold=all modes.from_checkpoint=predictor/assets/all_scenes.pt modes.k=20 modes.loss=wta modes.scale=True modes.kde_weight=1.0 eval.per_type=False eval.plots=False train.progress_bar=False train.num_threads=1 resume=True
+#   python -m pipelines.stage2_predict data.fold=all predictor.fusion=embed seed=0 train.num_threads=1 train.progress_bar=false eval.plots=false resume=true
 # scorer fingerprint f50d6e959bfec27b489db00c500c8fc74e88b826df2e2ee1f2c9273ac65d073c (shipped as attention_rl/assets/scorer.pt when exported)
 train:
   lr: 0.001
@@ -23,6 +23,8 @@ train:
   loss: rollout
   nll_weight: 0.01
   fde_weight: 0.0
+  collision_weight: 1.0
+  collision_distance: 0.2
   augment: reflect
   patience: 0
   mirror_in_training: false
@@ -38,7 +40,7 @@ modes:
   ce_weight: 0.1
   scale: true
   kde_weight: 1.0
-  from_checkpoint: predictor/assets/all_scenes.pt
+  from_checkpoint: null
 seed: 0
 study_cell: null
 resume: true
@@ -54,7 +56,7 @@ eval:
   sampled_cv:
     heading_std_deg: null
     speed_log_std: null
-  per_type: false
+  per_type: true
   categories:
     static_threshold: 1.0
     linear_threshold: 0.5
@@ -90,10 +92,12 @@ predictor:
   cv_residual: true
   reflect_average: true
   still_speed: 0.05
+  still_rule: cv
   sampling: trajectory
   modes: 0
   mode_steps: 12
   mode_hidden: 128
+  social_motion: true
   mode_scale: false
   name: social_lstm
 recipe_name: improved

@@ -1,9 +1,5 @@
 # Hydra config of the run that made this model. Its command line was
-#   python -m pipelines.stage2_predict data.fold=zara1 predictor.fusion=none seed=0 train.num_threads=1 train.progress_bar=False resume=True
-seed: 0
-resume: true
-scorer:
-  path: null
+#   python -m pipelines.stage2_predict data.fold=zara1 predictor.fusion=none seed=1 modes.from_checkpoint=/work/main/results/attention_study/runs/social_$\{predictor.fusion\}/$\{data.fold\}_seed1/checkpoints/best.pt train.num_threads=1 train.progress_bar=False eval.plots=False resume=True
 train:
   lr: 0.001
   rmsprop_alpha: 0.99
@@ -16,9 +12,9 @@ train:
   num_threads: 1
   checkpoint_dir: checkpoints
   attention_cache_dir: ${hydra:runtime.cwd}/.cache/attention
+  progress_bar: false
   eval_batch_windows: 256
   eval_max_pairs: 400000
-  progress_bar: false
   optimizer: adamw
   weight_decay: 0.0001
   schedule: cosine
@@ -26,15 +22,52 @@ train:
   loss: rollout
   nll_weight: 0.01
   fde_weight: 0.0
+  collision_weight: 1.0
+  collision_distance: 0.2
   augment: reflect
-  mirror_in_training: false
   patience: 0
+  mirror_in_training: false
+modes:
+  k: 20
+  loss: wta
+  hidden: 128
+  epochs: 40
+  lr: 0.002
+  batch: 256
+  weight_decay: 0.0
+  eps: 0.05
+  ce_weight: 0.1
+  scale: true
+  kde_weight: 1.0
+  from_checkpoint: /work/main/results/attention_study/runs/social_${predictor.fusion}/${data.fold}_seed1/checkpoints/best.pt
+seed: 1
+study_cell: null
+resume: true
+scorer:
+  kind: trained
+  path: null
+  seed: 0
+  temperature: 1.0
+  nearest_k: 5
 eval:
   n_samples: 20
-  plots: true
+  best_of: pedestrian
+  sampled_cv:
+    heading_std_deg: null
+    speed_log_std: null
+  per_type: true
+  categories:
+    static_threshold: 1.0
+    linear_threshold: 0.5
+    inter_pos_range: 15.0
+    inter_dist_thresh: 5.0
+    grp_dist_thresh: 0.8
+    grp_std_thresh: 0.2
+  category_workers: 2
+  category_cache_dir: ${hydra:runtime.cwd}/.cache/categories
+  plots: false
   trajectory_plots: 4
 data:
-  name: eth_ucy
   root: null
   fold: zara1
   obs_len: 8
@@ -43,8 +76,8 @@ data:
   frame_step: null
   min_peds: 2
   cache_dir: ${hydra:runtime.cwd}/.cache/windows
+  name: eth_ucy
 predictor:
-  name: social_lstm
   fusion: none
   embedding_dim: 64
   hidden_dim: 128
@@ -58,6 +91,13 @@ predictor:
   cv_residual: true
   reflect_average: true
   still_speed: 0.05
+  still_rule: cv
   sampling: trajectory
+  modes: 0
+  mode_steps: 12
+  mode_hidden: 128
+  social_motion: true
+  mode_scale: false
+  name: social_lstm
 recipe_name: improved
 preset_name: paper
