@@ -14,12 +14,13 @@ asks for the same episode with the same weights.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 import torch
+
+from attention_rl.child_process import ChildProcess
 
 ACT_STREAM = 5  # seed stream of the actor's epsilon-greedy draws (rl_common's streams are 1-4)
 
@@ -71,19 +72,14 @@ def _serve(connection: Any, make_env: Callable[[], Any], make_net: Callable[[], 
             connection.send(exc)
 
 
-class EpisodeActor:
+class EpisodeActor(ChildProcess):
     """The learner's handle on the actor process: ``submit`` an episode, later take its ``result``.
 
     ``make_env`` and ``make_net`` must be picklable (the process is spawned: it shares no torch threads
     or locks with the learner) and build the learner's env and network architecture."""
 
     def __init__(self, make_env: Callable[[], Any], make_net: Callable[[], torch.nn.Module], config: Any) -> None:
-        context = mp.get_context("spawn")
-        self._connection, child = context.Pipe()
-        self._process = context.Process(target=_serve, args=(child, make_env, make_net, config), daemon=True,
-                                        name="rl-actor")
-        self._process.start()
-        child.close()
+        super().__init__(_serve, (make_env, make_net, config), "rl-actor", "the actor process")
         self.pending: int | None = None  # the episode in flight
         self.pending_weights: dict[str, torch.Tensor] | None = None
 
@@ -91,7 +87,7 @@ class EpisodeActor:
         if self.pending is not None:
             raise RuntimeError(f"the actor is still playing episode {self.pending}")
         weights = {k: v.detach().clone() for k, v in weights.items()}
-        self._connection.send((int(episode), float(epsilon), int(env_seed), weights))
+        self._send((int(episode), float(epsilon), int(env_seed), weights))
         self.pending, self.pending_weights = int(episode), weights
 
     def result(self) -> PlayedEpisode:
@@ -99,27 +95,10 @@ class EpisodeActor:
         if self.pending is None:
             raise RuntimeError("no episode was submitted to the actor")
         episode, self.pending, self.pending_weights = self.pending, None, None
-        try:
-            answer = self._connection.recv()
-        except EOFError as exc:
-            raise RuntimeError(f"the actor process died while playing RL episode {episode + 1} "
-                               f"(exit code {self._process.exitcode})") from exc
-        if isinstance(answer, BaseException):
-            raise RuntimeError(f"the actor process failed on RL episode {episode + 1}: "
-                               f"{type(answer).__name__}: {answer}") from answer
+        answer = self._receive(f"playing RL episode {episode + 1}")
         if answer.episode != episode:
             raise RuntimeError(f"the actor answered episode {answer.episode}, asked for {episode}")
         return answer
 
     def close(self) -> None:
-        if self._process.is_alive():
-            try:
-                if self.pending is not None and self._connection.poll(30):
-                    self._connection.recv()  # let it finish the episode rather than kill it mid-step
-                self._connection.send(None)
-            except (BrokenPipeError, EOFError, OSError):
-                pass
-            self._process.join(timeout=10)
-        if self._process.is_alive():
-            self._process.terminate()
-        self._connection.close()
+        self._stop(self.pending is not None)

@@ -12,11 +12,12 @@ Policies cross the process boundary as :class:`RemotePolicy` (a kind and the wei
 
 from __future__ import annotations
 
-import multiprocessing as mp
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import torch
+
+from attention_rl.child_process import ChildProcess
 
 POLICY_KINDS = ("greedy", "orca")
 
@@ -89,7 +90,7 @@ def _serve(connection: Any, make_env: Callable[..., Any], make_net: Callable[[],
             connection.send(exc)
 
 
-class EpisodeHelper:
+class EpisodeHelper(ChildProcess):
     """The main process's handle on the helper: submit one request, later take its result.
 
     ``make_env(evaluation=...)`` builds the training env (demonstrations) or the validation and test env;
@@ -98,18 +99,13 @@ class EpisodeHelper:
 
     def __init__(self, make_env: Callable[..., Any], make_net: Callable[[], torch.nn.Module],
                  compile_net: bool = False) -> None:
-        context = mp.get_context("spawn")
-        self._connection, child = context.Pipe()
-        self._process = context.Process(target=_serve, args=(child, make_env, make_net, compile_net), daemon=True,
-                                        name="stage1-helper")
-        self._process.start()
-        child.close()
+        super().__init__(_serve, (make_env, make_net, compile_net), "stage1-helper", "the helper process")
         self.pending: str | None = None  # what the request in flight plays
 
     def _submit(self, request: tuple, what: str) -> None:
         if self.pending is not None:
             raise RuntimeError(f"the helper process is still playing {self.pending}")
-        self._connection.send(request)
+        self._send(request)
         self.pending = what
 
     def submit_demonstrations(self, seeds: Sequence[int], random_action_prob: float) -> None:
@@ -126,28 +122,10 @@ class EpisodeHelper:
         if self.pending is None:
             raise RuntimeError("nothing was submitted to the helper process")
         what, self.pending = self.pending, None
-        try:
-            answer = self._connection.recv()
-        except EOFError as exc:
-            raise RuntimeError(f"the helper process died while playing {what} "
-                               f"(exit code {self._process.exitcode})") from exc
-        if isinstance(answer, BaseException):
-            raise RuntimeError(f"the helper process failed playing {what}: {type(answer).__name__}: {answer}"
-                               ) from answer
-        return answer
+        return self._receive(f"playing {what}")
 
     def close(self) -> None:
-        if self._process.is_alive():
-            try:
-                if self.pending is not None and self._connection.poll(30):
-                    self._connection.recv()
-                self._connection.send(None)
-            except (BrokenPipeError, EOFError, OSError):
-                pass
-            self._process.join(timeout=10)
-        if self._process.is_alive():
-            self._process.terminate()
-        self._connection.close()
+        self._stop(self.pending is not None)
 
     def __enter__(self) -> "EpisodeHelper":
         return self

@@ -89,7 +89,7 @@ def test_a_failing_actor_names_the_episode() -> None:
     actor = EpisodeActor(_broken_env, small_net, tiny_config())
     try:
         actor.submit(0, 0.5, 1, net.state_dict())
-        with pytest.raises(RuntimeError, match="failed on RL episode 1: OSError: no crowd today"):
+        with pytest.raises(RuntimeError, match="failed playing RL episode 1: OSError: no crowd today"):
             actor.result()
     finally:
         actor.close()
@@ -97,7 +97,7 @@ def test_a_failing_actor_names_the_episode() -> None:
     actor = EpisodeActor(bad_config, functools.partial(ValueNetwork, mlp1_dims=(8, 8)), tiny_config())
     try:
         actor.submit(2, 0.5, 1, net.state_dict())  # weights of another architecture
-        with pytest.raises(RuntimeError, match="failed on RL episode 3.*state_dict"):
+        with pytest.raises(RuntimeError, match="failed playing RL episode 3.*state_dict"):
             actor.result()
     finally:
         actor.close()

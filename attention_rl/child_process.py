@@ -1,0 +1,52 @@
+"""One request at a time to a spawned process, its answer or its failure back: what the actor process
+(:mod:`attention_rl.actor`) and the helper process (:mod:`attention_rl.helper`) share.
+
+The process is spawned, not forked, so it shares no torch threads or locks with its parent; what it runs
+(``serve(connection, *args)``) must answer every request with one message, an exception included, and stop on
+``None`` or when the parent's end of the pipe closes.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from typing import Any, Callable
+
+
+class ChildProcess:
+    """A spawned process serving requests over a pipe; ``what`` names it in errors (e.g. "the actor process")."""
+
+    def __init__(self, serve: Callable[..., None], args: tuple, name: str, what: str) -> None:
+        context = mp.get_context("spawn")
+        self._connection, child = context.Pipe()
+        self._process = context.Process(target=serve, args=(child, *args), daemon=True, name=name)
+        self._process.start()
+        child.close()
+        self.what = what
+
+    def _send(self, request: Any) -> None:
+        self._connection.send(request)
+
+    def _receive(self, doing: str) -> Any:
+        """The answer to the request in flight (``doing`` says what it was, for the errors), waiting for it; the
+        child's failure is raised here."""
+        try:
+            answer = self._connection.recv()
+        except EOFError as exc:
+            raise RuntimeError(f"{self.what} died while {doing} (exit code {self._process.exitcode})") from exc
+        if isinstance(answer, BaseException):
+            raise RuntimeError(f"{self.what} failed {doing}: {type(answer).__name__}: {answer}") from answer
+        return answer
+
+    def _stop(self, in_flight: bool) -> None:
+        """Let the request in flight finish (rather than kill the child mid-step), then stop the child."""
+        if self._process.is_alive():
+            try:
+                if in_flight and self._connection.poll(30):
+                    self._connection.recv()
+                self._connection.send(None)
+            except (BrokenPipeError, EOFError, OSError):
+                pass
+            self._process.join(timeout=10)
+        if self._process.is_alive():
+            self._process.terminate()
+        self._connection.close()
