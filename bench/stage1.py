@@ -1,6 +1,6 @@
 """Stage-1 speed against the issue's floors, and the projected wall time of the paper-scale run.
 
-Run: ``.venv/bin/python -m bench.stage1 [--demo-episodes 40] [--rl-episodes 20] [--threads 1] [--batches 20]``.
+Run: ``.venv/bin/python -m bench.stage1 [--algo sarl_fast] [--demo-episodes 40] [--rl-episodes 20] [--threads 1]``.
 
 Measured here: ORCA demonstrations per second (with their features stored), one imitation epoch
 (measured on ``--demo-episodes`` demonstrations, extrapolated to 3,000 episodes' worth of states),
@@ -40,12 +40,13 @@ CROWDNAV_DECISION_MS = 95.0  # the issue author's measurement of CrowdNav (SARL,
 CROWDNAV_RUN_CPU_HOURS = (13.0, 26.0)
 
 
-def _paper_scale(batches: int | None) -> dict[str, int]:
-    """The paper preset's schedule as ``python -m pipelines.stage1_rl`` composes it (conf/), ``batches`` aside."""
+def _paper_scale(batches: int | None, algo: str = "sarl") -> dict[str, int]:
+    """The paper preset's schedule as ``python -m pipelines.stage1_rl algo=<algo>`` composes it (conf/),
+    ``batches`` aside."""
     from pipelines.config import compose_stage
     from pipelines.settings import stage1_settings
 
-    settings = stage1_settings(compose_stage("stage1", []))
+    settings = stage1_settings(compose_stage("stage1", [f"algo={algo}"]))
     il, rl = settings.imitation, settings.rl
     return {"demo_episodes": il.episodes, "epochs": il.epochs, "il_batch": il.batch_size,
             "rl_episodes": rl.episodes, "batches": rl.batches_per_episode if batches is None else batches,
@@ -61,6 +62,8 @@ def main() -> None:
     ap.add_argument("--eval-episodes", type=int, default=5)
     ap.add_argument("--decision-repeats", type=int, default=500)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--algo", default="sarl", choices=("sarl", "sarl_fast"),
+                    help="whose paper-scale schedule to project (conf/algo/): CrowdNav's or the lighter one")
     ap.add_argument("--batches", type=int, default=None,
                     help="TD minibatches per RL episode (default: algo.rl.batches_per_episode's default)")
     ap.add_argument("--compile", action=argparse.BooleanOptionalAction, default=True,
@@ -74,7 +77,7 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    paper = _paper_scale(args.batches)
+    paper = _paper_scale(args.batches, args.algo)
     load0 = os.getloadavg()
     print(f"load average at start (1, 5, 15 min): {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} "
           f"on {os.cpu_count()} CPUs; torch threads {torch.get_num_threads()} "
