@@ -94,10 +94,16 @@ def run_episode(env: Any, policy: Policy, seed: int, gamma: float) -> dict[str, 
             "path_irregularity": path_irregularity(np.array(path), goal)}
 
 
-def run_episodes(env: Any, policy: Policy, seeds: Sequence[int], gamma: float, name: str = "policy"
-                 ) -> pd.DataFrame:
-    rows = [run_episode(env, policy, s, gamma) for s in seeds]
-    df = pd.DataFrame(rows)
+def run_episodes(env: Any, policy: Policy, seeds: Sequence[int], gamma: float, name: str = "policy",
+                 helper: EpisodeHelper | None = None, remote: RemotePolicy | None = None) -> pd.DataFrame:
+    """One row per seed. With a ``helper`` process and ``remote`` (the same policy in picklable form) the second
+    half of the seeds is played there meanwhile; the rows stay in seed order, as one process gives them."""
+    shared = helper is not None and remote is not None
+    mine, theirs = split_seeds(seeds) if shared else (list(seeds), [])
+    if theirs:
+        helper.submit_episodes(remote, theirs, gamma)
+    rows = [run_episode(env, policy, s, gamma) for s in mine]
+    df = pd.DataFrame(rows + (helper.result() if theirs else []))
     df.insert(0, "policy", name)
     return df
 
@@ -138,19 +144,6 @@ def markdown_table(df: pd.DataFrame, digits: int = 3) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_shared_episodes(env: Any, policy: Policy, seeds: Sequence[int], gamma: float, name: str,
-                        helper: EpisodeHelper, remote: RemotePolicy) -> pd.DataFrame:
-    """:func:`run_episodes`, the second half of the seeds played by the ``helper`` process meanwhile
-    (``remote`` is the same policy as ``policy``); the rows in seed order, as one process gives them."""
-    mine, theirs = split_seeds(seeds)
-    if theirs:
-        helper.submit_episodes(remote, theirs, gamma)
-    rows = [run_episode(env, policy, s, gamma) for s in mine]
-    df = pd.DataFrame(rows + (helper.result() if theirs else []))
-    df.insert(0, "policy", name)
-    return df
-
-
 def evaluate(env: Any, policies: Mapping[str, Policy], seeds: Sequence[int], gamma: float = 0.9,
              out_dir: str | Path | None = None, helper: EpisodeHelper | None = None,
              remote: Mapping[str, RemotePolicy] | None = None) -> pd.DataFrame:
@@ -158,8 +151,7 @@ def evaluate(env: Any, policies: Mapping[str, Policy], seeds: Sequence[int], gam
     writes summary.csv, summary.md and episodes.csv there. With a ``helper`` process, the policies named in
     ``remote`` (their picklable form) have half of their episodes played there (the same figures)."""
     remote = remote or {}
-    per_episode = [run_shared_episodes(env, pol, seeds, gamma, name, helper, remote[name])
-                   if helper is not None and name in remote else run_episodes(env, pol, seeds, gamma, name)
+    per_episode = [run_episodes(env, pol, seeds, gamma, name, helper, remote.get(name))
                    for name, pol in policies.items()]
     summary = pd.DataFrame({name: summarize(df) for name, df in zip(policies, per_episode)}).T
     summary.index.name = "policy"

@@ -44,8 +44,8 @@ def test_and_export(settings: Stage1Settings, result: Stage1Result, config: Mapp
     log.info("test: %d episodes for the trained policy and the ORCA demonstrator", settings.test_episodes)
     test_cfg = EvalConfig(episodes=settings.test_episodes, seed=settings.seed, gamma=gamma)
     remote = {"orca_demonstrator": RemotePolicy("orca")}  # what the helper process can play half of
-    if result.remote_policy is not None:
-        remote[settings.algo] = result.remote_policy
+    if settings.algo == "sarl":  # the policy is the tested network's greedy look-ahead (SB3's DQN stays here)
+        remote[settings.algo] = RemotePolicy("greedy", result.net.state_dict())
     summary = evaluate(result.eval_env, {settings.algo: result.policy, "orca_demonstrator": orca_policy()},
                        eval_seeds(test_cfg), gamma, out_dir=run_dir / "eval", helper=result.helper, remote=remote)
     log.info("test results:\n%s", (run_dir / "eval" / "summary.md").read_text())

@@ -452,7 +452,6 @@ class Stage1Result:
     history: pd.DataFrame = dataclasses.field(default_factory=pd.DataFrame)
     validations: pd.DataFrame = dataclasses.field(default_factory=pd.DataFrame)
     helper: EpisodeHelper | None = None  # the helper process, for the test episodes; close() ends it
-    remote_policy: RemotePolicy | None = None  # ``policy`` as the helper plays it (None: only this process can)
 
     def close(self) -> None:
         if self.helper is not None:
@@ -505,4 +504,4 @@ def _train(settings: Stage1Settings, run_dir: Path, ckpt_dir: Path, env: CrowdEn
                     "stage 2 will get uniform weights (try a smaller algo.imitation.lr)")
     return Stage1Result(greedy_policy(net, settings.gamma), net, net, eval_env, clock, imitation_summary,
                         selected_episode, spread, pd.DataFrame(trainer.history), pd.DataFrame(validation_rows),
-                        helper, RemotePolicy("greedy", net.state_dict()))
+                        helper)
