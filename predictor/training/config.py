@@ -49,6 +49,8 @@ class TrainConfig(PlainDict):
     collision_weight: float = 0.0  # rollout loss: weight of the collision hinge (predictor.model.collision)
     collision_distance: float = 0.2  # metres between two predicted centres below which the hinge acts (Col-I's)
     augment: str = "none"  # none | reflect | rotate_reflect: random whole-scene transforms of training windows
+    scale_augment: float = 1.0  # >= 1: each training window scaled about its origin by a factor drawn log-uniformly
+    #                             from [1 / it, it] (speeds and spacings together; 1 = off, the rollout recipe only)
     patience: int = 0  # stop after this many epochs without a better validation ADE (0 = never)
     mirror_in_training: bool = True  # False: train one copy (not the mirror average) on randomly reflected
     #                                  scenes, half the cost; validation and test still average (the model's setting)
@@ -65,6 +67,11 @@ class TrainConfig(PlainDict):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
                 raise ValueError(f"train.{name} must be a number >= 0, got {value!r}")
+        if isinstance(self.scale_augment, bool) or not isinstance(self.scale_augment, (int, float)) \
+                or not 1.0 <= self.scale_augment <= 4.0:
+            raise ValueError(f"train.scale_augment must be a number in [1, 4], got {self.scale_augment!r}")
+        if self.scale_augment > 1.0 and self.loss != "rollout":
+            raise ValueError("train.scale_augment > 1 needs train.loss=rollout (the `improved` recipe's training)")
         if self.collision_weight > 0 and self.loss != "rollout":
             raise ValueError("train.collision_weight > 0 needs train.loss=rollout (it penalises the free-running "
                              "rollout's own collisions)")

@@ -113,6 +113,16 @@ def augment_windows(positions: torch.Tensor, pairs: Any, rng: np.random.Generato
     return torch.einsum("nij,ntj->nti", a_rows, positions)
 
 
+def scale_windows(positions: torch.Tensor, pairs: Any, rng: np.random.Generator, largest: float) -> torch.Tensor:
+    """Each window of a batch scaled by a factor drawn log-uniformly from [1 / largest, largest]: whole scenes,
+    so a window's walkers get faster or slower together and its spacings grow or shrink with them. Why: the
+    test scenes' walkers need not walk at the training scenes' pace (ETH's move about twice as fast as the
+    other scenes', DATA.md), and a model that only saw one pace learns it."""
+    factor = np.exp(rng.uniform(-math.log(largest), math.log(largest), pairs.n_windows))
+    rows = torch.as_tensor(factor, dtype=positions.dtype, device=positions.device)[pairs.window.to(positions.device)]
+    return positions * rows[:, None, None]
+
+
 def _epochs_since_best(history: list[dict[str, Any]]) -> int:
     best = min(range(len(history)), key=lambda k: history[k]["val_ade"])
     return len(history) - 1 - best
@@ -209,6 +219,7 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
         else:
             batches = [order[k:k + train_cfg.batch_windows] for k in range(0, len(order), train_cfg.batch_windows)]
         aug_rng = np.random.default_rng([train_cfg.seed, epoch, 1])
+        scale_rng = np.random.default_rng([train_cfg.seed, epoch, 3])  # its own stream: the others stay as they were
         total, count = 0.0, 0
         for k, ids in enumerate(tqdm(batches, desc=f"epoch {epoch + 1}/{train_cfg.epochs}", unit="batch",
                                      leave=False, disable=not train_cfg.progress_bar, mininterval=2.0,
@@ -218,6 +229,8 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
             if stepwise:
                 if train_cfg.augment != "none":
                     pos = augment_windows(pos, b.pairs, aug_rng, train_cfg.augment)
+                if train_cfg.scale_augment > 1.0:
+                    pos = scale_windows(pos, b.pairs, scale_rng, train_cfg.scale_augment)
                 loss, _ = rollout_loss(model, pos, b.pairs.to(device), scorer, obs_len, pred_len, dt,
                                        teacher_forcing=train_cfg.loss == "teacher_forced_nll",
                                        nll_weight=train_cfg.nll_weight, fde_weight=train_cfg.fde_weight,
