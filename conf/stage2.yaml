@@ -65,6 +65,10 @@ eval:
   category_workers: 2  # processes that categorise a file no cache holds (about 0.1 s a pedestrian)
   category_cache_dir: ${hydra:runtime.cwd}/.cache/categories  # keyed by the windows' contents (the ETH/UCY
   #                      test sets' entries ship in predictor/datasets/eth_ucy/categories/)
+  separation:          # metrics.json's `separated`: the model's (and CV's, linear's) predictions with every pair of
+  #                      one window pushed apart (predictor.model.separation); every other figure is the rollout's own
+    distance: 0.25     # m between predicted centres (0 = off): a little above Col-I's 0.2 m, so segment midpoints clear
+    iterations: 20
   plots: true          # training curves and trajectory plots in the run directory
   trajectory_plots: 4  # how many test windows to draw
 

@@ -26,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, code_revision, require_int, seed_everything, set_threads
 from pipelines.schema import register
-from pipelines.settings import best_of_rule, per_type_settings, sampled_cv_spreads
+from pipelines.settings import best_of_rule, per_type_settings, sampled_cv_spreads, separation_settings
 from predictor.data.eth_ucy import ALL_SCENES, DataConfig, WindowSet, load_split, resolve_data_root
 from predictor.data.own_files import FilesConfig, load_dir
 from predictor.evaluation.baselines import fit_sampled_cv
@@ -85,6 +85,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     except FileNotFoundError as error:
         raise ConfigError(f"scorer.path: {error}") from error
     best_of, spreads, per_type = best_of_rule(cfg.eval), sampled_cv_spreads(cfg.eval), per_type_settings(cfg.eval)
+    separation = separation_settings(cfg.eval, "eval.separation")
     windows, fold, kind = load_windows(cfg)
     (run_dir / "data_report.json").write_text(json.dumps(json_ready(windows.report), indent=2, default=str))
     if len(windows) == 0:
@@ -99,7 +100,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     record: dict[str, Any] = {"fold": fold, "data": kind} | checkpoint_record(
         model, checkpoint, checkpoint_path, scorer, windows, n_samples=int(cfg.eval.n_samples), seed=int(cfg.seed),
         batch_windows=int(cfg.eval.batch_windows), max_pairs=int(cfg.eval.max_pairs), device=cfg.eval.device,
-        best_of=best_of, sampled_cv=spreads, categories=per_type.categorise(windows) if per_type else None) | {
+        best_of=best_of, sampled_cv=spreads, categories=per_type.categorise(windows) if per_type else None,
+        separation=separation) | {
         "data_dir": str(cfg.data.get("dir")) if kind == "files" else None,
         "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
         "config": OmegaConf.to_container(cfg, resolve=True),

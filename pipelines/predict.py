@@ -24,6 +24,7 @@ from omegaconf import DictConfig
 from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, set_threads
 from pipelines.schema import register
+from pipelines.settings import separation_settings
 from predictor.data.ndjson import NDJSON_SUFFIX
 from predictor.data.own_files import FilesConfig
 
@@ -94,7 +95,8 @@ def load_predictor(cfg: DictConfig, data: FilesConfig):
 
     try:
         return Predictor.load(cfg.checkpoint, scorer_path=cfg.scorer.path, data=data, device=cfg.device,
-                              check_fingerprint=bool(cfg.scorer.check_fingerprint))
+                              check_fingerprint=bool(cfg.scorer.check_fingerprint),
+                              separation=separation_settings(cfg, "separation"))
     except FileNotFoundError as error:
         raise ConfigError(str(error)) from error
 

@@ -24,6 +24,7 @@ from predictor.data.synthetic import SyntheticConfig
 from predictor.evaluation.categories import CategoryRules, PerTypeSettings
 from predictor.evaluation.samples import BEST_OF
 from predictor.model.network import ModelConfig
+from predictor.model.separation import SeparationSettings
 from predictor.stage import DEFAULT_SCORER, Stage2Settings
 from predictor.training.config import TrainConfig
 from predictor.training.modes import ModesConfig
@@ -149,7 +150,16 @@ def stage2_settings(cfg: DictConfig) -> Stage2Settings:
                           trajectory_plots=int(cfg.eval.trajectory_plots), recipe=recipe, scorer_kind=kind,
                           scorer_seed=scorer_seed, scorer_temperature=float(temperature),
                           scorer_nearest_k=nearest_k, best_of=best_of_rule(cfg.eval),
-                          sampled_cv=sampled_cv_spreads(cfg.eval), modes=modes, per_type=per_type_settings(cfg.eval))
+                          sampled_cv=sampled_cv_spreads(cfg.eval), modes=modes, per_type=per_type_settings(cfg.eval),
+                          separation=separation_settings(cfg.eval, "eval.separation"))
+
+
+def separation_settings(node: DictConfig, key: str) -> SeparationSettings:
+    """``node.separation`` (distance, iterations; ``key`` is its full name in errors), checked; off when absent."""
+    values = node.get("separation")
+    if values is None:
+        return SeparationSettings()
+    return build(SeparationSettings, values, key)
 
 
 def per_type_settings(node: DictConfig) -> PerTypeSettings | None:

@@ -23,6 +23,7 @@ from predictor.data.eth_ucy import ALL_SCENES, DataConfig, WindowSet, load_split
 from predictor.data.synthetic import make_synthetic_dataset
 from predictor.evaluation.baselines import fit_sampled_cv
 from predictor.evaluation.categories import PerTypeSettings
+from predictor.model.separation import SeparationSettings
 from predictor.evaluation.record import (
     BASELINES,
     SAMPLED_CV_SEED,
@@ -69,6 +70,7 @@ class Stage2Settings:
     sampled_cv: tuple[float, float] | None = None  # sampled CV's spreads; None: chosen on the training windows
     modes: ModesConfig = dataclasses.field(default_factory=ModesConfig)  # the multimodal head (k=0: none)
     per_type: PerTypeSettings | None = None  # TrajNet++ categories of the test pedestrians (None: no per_type)
+    separation: SeparationSettings = dataclasses.field(default_factory=SeparationSettings)  # eval.separation
 
     def build_scorer(self) -> Any:
         """The scorer of this run (None for fusion=none)."""
@@ -190,7 +192,7 @@ def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], 
     categories = settings.per_type.categorise(test_set) if settings.per_type else None
     # constant velocity, linear, sampled CV and the truth's Col-I
     reference = evaluation_record(None, test_set, sampled_cv=spreads, n_samples=settings.n_samples,
-                                  best_of=settings.best_of, categories=categories)
+                                  best_of=settings.best_of, categories=categories, separation=settings.separation)
     base = reference["baselines"]
     base["sampled_constant_velocity"]["spreads_from"] = "config" if settings.sampled_cv else "train split"
 
@@ -225,7 +227,7 @@ def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], 
         record |= model_metrics(model, test_set, scorer, n_samples=settings.n_samples, seed=settings.seed,
                                 batch_windows=settings.train.eval_batch_windows,
                                 max_pairs=settings.train.eval_max_pairs, best_of=settings.best_of,
-                                categories=categories)
+                                categories=categories, separation=settings.separation)
         if settings.modes.k:
             record |= {"modes": settings.modes.to_dict(), "modes_val_min_ade": ckpt["modes_history"][-1]["best"]}
         record |= {"best_epoch": int(ckpt["epoch"]), "epochs": len(history),

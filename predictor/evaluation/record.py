@@ -33,6 +33,7 @@ from predictor.data.eth_ucy import WindowSet
 from predictor.evaluation import baselines, metrics, samples
 from predictor.evaluation.categories import Categories
 from predictor.model.rollout import predict
+from predictor.model.separation import SeparationSettings, separate_paths
 
 BASELINES: dict[str, Callable[[np.ndarray, int], np.ndarray]] = {
     "constant_velocity": baselines.constant_velocity, "linear": baselines.linear_fit}
@@ -49,6 +50,20 @@ def alone(windows: WindowSet) -> WindowSet:
 
 SampledCV = tuple[float, float]  # (heading_std_deg, speed_log_std)
 SAMPLED_CV_SEED = 0  # sampled constant velocity's draws (and the choice of its spreads) never vary with a run
+
+
+def separated_figures(pred: np.ndarray, test_set: WindowSet, separation: SeparationSettings) -> dict[str, Any]:
+    """ADE, FDE, Col-I and Col-II of predictions after :func:`predictor.model.separation.separate_paths`: what
+    pushing predicted people apart costs in accuracy and buys in collisions (the same step applied to a
+    baseline says how much of a Col-I figure any post-process could reach)."""
+    truth = test_set.future()
+    moved = separate_paths(pred, test_set.window_start, separation)
+    return {"distance": float(separation.distance), "iterations": int(separation.iterations),
+            "ade": metrics.ade(moved, truth), "fde": metrics.fde(moved, truth),
+            "col_pred": metrics.collision_rate(moved, test_set.window_start),
+            "col_gt": float(metrics.collisions(moved, test_set.window_start, others=truth).mean())
+            if len(moved) else 0.0,
+            "moved_m": float(np.linalg.norm(moved - pred, axis=-1).mean()) if len(moved) else 0.0}
 
 
 def type_figures(pred: np.ndarray, truth: np.ndarray, window_start: np.ndarray, categories: Categories
@@ -88,8 +103,10 @@ def sample_metrics(draws: np.ndarray, test_set: WindowSet, best_of: str
 
 
 def baseline_metrics(test_set: WindowSet, sampled_cv: SampledCV | None = None, n_samples: int = 20,
-                     best_of: str = "pedestrian", categories: Categories | None = None) -> dict[str, dict[str, Any]]:
-    """Constant velocity and linear fits on exactly the windows the model is scored on, with Col-I; with
+                     best_of: str = "pedestrian", categories: Categories | None = None,
+                     separation: SeparationSettings | None = None) -> dict[str, dict[str, Any]]:
+    """Constant velocity and linear fits on exactly the windows the model is scored on, with Col-I (and with
+    ``separation`` on, their ``separated`` figures); with
     ``sampled_cv`` spreads, also sampled constant velocity's K-sample figures (drawn with the fixed
     :data:`SAMPLED_CV_SEED`: like the other baselines, the same for every run of a fold)."""
     truth = test_set.future()
@@ -98,6 +115,8 @@ def baseline_metrics(test_set: WindowSet, sampled_cv: SampledCV | None = None, n
         pred = fn(test_set.observed(), test_set.pred_len)
         out[name] = metrics.summary(pred, truth, test_set.traj_file_stem)
         out[name]["col_pred"] = metrics.collision_rate(pred, test_set.window_start)
+        if separation is not None and separation.on:
+            out[name]["separated"] = separated_figures(pred, test_set, separation)
         if categories is not None:
             out[name]["per_type"] = type_figures(pred, truth, test_set.window_start, categories)
     if sampled_cv is not None and n_samples:
@@ -116,9 +135,11 @@ def ground_truth_collisions(test_set: WindowSet) -> float:
 
 def model_metrics(model: Any, test_set: WindowSet, scorer: Any = None, n_samples: int = 20, seed: int = 0,
                   batch_windows: int = 256, max_pairs: int = 400_000, device: str = "cpu",
-                  best_of: str = "pedestrian", categories: Categories | None = None) -> dict[str, Any]:
+                  best_of: str = "pedestrian", categories: Categories | None = None,
+                  separation: SeparationSettings | None = None) -> dict[str, Any]:
     """The model's figures on ``test_set``: ADE/FDE, best-of-N and the other sample figures, per file, alone,
-    Col-I, counts, and with ``categories`` per category."""
+    Col-I, counts, with ``categories`` per category, and with ``separation`` on the ``separated`` figures
+    (every other figure is the rollout's own)."""
     if best_of not in samples.BEST_OF:
         raise ValueError(f"eval.best_of must be one of {list(samples.BEST_OF)}, got {best_of!r}")
     truth = np.asarray(test_set.future(), dtype=np.float64)
@@ -130,6 +151,8 @@ def model_metrics(model: Any, test_set: WindowSet, scorer: Any = None, n_samples
                            "col_pred": metrics.collision_rate(det, test_set.window_start),
                            "col_pred_alone": metrics.collision_rate(solo, test_set.window_start),
                            "n_windows": int(len(test_set)), "n_trajectories": int(truth.shape[0])}
+    if separation is not None and separation.on:
+        out["separated"] = separated_figures(det, test_set, separation)
     per_file = metrics.per_file_metrics(det, truth, files)
     if draws is not None:
         figures, b_ade, b_fde = sample_metrics(draws, test_set, best_of)
@@ -158,7 +181,8 @@ def evaluation_record(model: Any, test_set: WindowSet, scorer: Any = None, sampl
     categories = kwargs.get("categories")
     record: dict[str, Any] = model_metrics(model, test_set, scorer, **kwargs) if model is not None else {}
     record["baselines"] = baseline_metrics(test_set, sampled_cv, kwargs.get("n_samples", 20),
-                                           kwargs.get("best_of", "pedestrian"), categories)
+                                           kwargs.get("best_of", "pedestrian"), categories,
+                                           kwargs.get("separation"))
     if categories is not None:  # each category's baselines beside the model's figures
         per_baseline = {name: figures.pop("per_type") for name, figures in record["baselines"].items()
                         if "per_type" in figures}

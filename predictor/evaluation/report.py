@@ -150,6 +150,7 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
                 "ade_sample_mean": record.get("ade_sample_mean"),
                 "best_of": record.get("best_of"),
                 "n_trajectories": record.get("n_trajectories"),
+                **{f"{key}_separated": (record.get("separated") or {}).get(key) for key in SEPARATED_FIGURES},
             }
         )
         for stem, entry in record.get("per_file", {}).items():
@@ -188,6 +189,8 @@ def collect_runs(sweep_dir: Path) -> pd.DataFrame:
 
 
 NEIGHBOUR_KEYS = ("ade", "ade_alone", "fde", "fde_alone", "col_pred")
+SEPARATED_FIGURES = ("ade", "fde", "col_pred", "col_gt", "moved_m")  # metrics.json's `separated` (eval.separation)
+SEPARATED_KEYS = ("ade", "col_pred", *(f"{key}_separated" for key in SEPARATED_FIGURES))
 SAMPLE_KEYS = ("kde_nll", "ade_sample_mean")
 
 
@@ -250,6 +253,25 @@ def neighbour_markdown(table: pd.DataFrame) -> str:
 
     return _grid_markdown(table, "Neighbours: ADE with the neighbours / ADE predicted alone / Col-I (% of "
                           "trajectories)", order, cell)
+
+
+def separated_markdown(table: pd.DataFrame) -> str:
+    """'Col-I / ADE before -> after' the separation step: what pushing predicted people apart buys and costs,
+    for the model and for the baselines (the same step on constant velocity: how much of a Col-I figure any
+    post-process reaches)."""
+    if table.empty or table["col_pred_separated"].isna().all():
+        return ""
+    order = [m for m in MODEL_ORDER if m in set(table["model"])] + sorted(set(table["model"]) - set(MODEL_ORDER))
+    order = [m for m in order if table[table["model"] == m]["col_pred_separated"].notna().any()]
+
+    def cell(r: pd.Series, model: str) -> str:
+        if r["col_pred_separated"] != r["col_pred_separated"]:
+            return "-"
+        return (f"{100 * r['col_pred']:.1f} -> {100 * r['col_pred_separated']:.1f} % / "
+                f"{r['ade']:.3f} -> {r['ade_separated']:.3f}")
+
+    return _grid_markdown(table, "Separation step (eval.separation): Col-I before -> after / ADE before -> after "
+                          "(m); every other table is the rollout's own", order, cell)
 
 
 PER_TYPE_KEYS = ("n", "ade", "fde", "ade_alone", "fde_alone", "col_pred", "col_gt")
@@ -437,6 +459,11 @@ def stage2_sections(sweep_dir: Path, out_dir: Path, written: dict[str, Path]) ->
         neighbours.to_csv(out_dir / "results_neighbours.csv", index=False)
         written["neighbours"] = out_dir / "results_neighbours.csv"
         sections.append(neighbour_markdown(neighbours))
+    separated = fold_means(runs, SEPARATED_KEYS)
+    if not separated.empty and separated["col_pred_separated"].notna().any():
+        separated.to_csv(out_dir / "results_separated.csv", index=False)
+        written["separated"] = out_dir / "results_separated.csv"
+        sections.append(separated_markdown(separated))
     per_type = collect_per_type(sweep_dir)
     if not per_type.empty:
         table = per_type_table(per_type)

@@ -39,6 +39,7 @@ from predictor.data.own_files import FilesConfig, Scenes, observed_scenes, prepa
 from predictor.model.modes import hypotheses
 from predictor.model.network import Gaussian2D, PairIndex, RolloutResult, SocialLSTM
 from predictor.model.rollout import rollout, sample_rollouts
+from predictor.model.separation import SeparationSettings, separate
 from predictor.training.attention_cache import scorer_fingerprint
 from predictor.training.checkpoint import load_checkpoint
 
@@ -209,7 +210,7 @@ class Predictor:
     """A stage 2 model (and its scorer) ready to predict on tables of your own."""
 
     def __init__(self, model: SocialLSTM, scorer: FrozenScorer | None = None, data: FilesConfig | None = None,
-                 device: str = "cpu", source: str = "model") -> None:
+                 device: str = "cpu", source: str = "model", separation: SeparationSettings | None = None) -> None:
         if model.config.uses_attention and scorer is None:
             raise ValueError(f"{source}: fusion={model.config.fusion!r} needs a scorer")
         self.model = model.to(device).eval()
@@ -217,16 +218,19 @@ class Predictor:
         self.data = data or FilesConfig()
         self.device = device
         self.source = source
+        # on: the mean predictions of each scene pushed apart where two people would overlap (predictor.model.separation)
+        self.separation = separation or SeparationSettings()
 
     @classmethod
     def load(cls, checkpoint_path: str | os.PathLike | None = None, scorer_path: str | os.PathLike | None = None,
-             data: FilesConfig | None = None, device: str = "cpu", check_fingerprint: bool = True) -> "Predictor":
+             data: FilesConfig | None = None, device: str = "cpu", check_fingerprint: bool = True,
+             separation: SeparationSettings | None = None) -> "Predictor":
         """Model from a stage 2 checkpoint (default: the shipped one) and the scorer its fusion needs
         (default: the shipped scorer), refused if it is not the scorer the checkpoint was trained with."""
         path = resolve_checkpoint(checkpoint_path)
         model, checkpoint = load_checkpoint(path, device)
         scorer = scorer_for(checkpoint, model, scorer_path, check_fingerprint, source=str(path))
-        return cls(model, scorer, data, device, source=str(path))
+        return cls(model, scorer, data, device, source=str(path), separation=separation)
 
     # ------------------------------------------------------------------------------------------
     def predict(self, df: pd.DataFrame, sliding: bool = False) -> pd.DataFrame:
@@ -286,7 +290,10 @@ class Predictor:
             pairs = PairIndex.from_sizes(scenes.sizes[a:b]).to(self.device)
             obs = torch.from_numpy(scenes.positions[rows]).to(self.device)
             result, gaussian, _ = rollout_with_gaussians(self.model, obs, pairs, self.scorer, obs_len, pred_len, dt)
-            xy[rows] = result.predictions.cpu().numpy()
+            means = result.predictions
+            if self.separation.on:
+                means = separate(means, pairs, float(self.separation.distance), int(self.separation.iterations))
+            xy[rows] = means.cpu().numpy()
             sig[rows] = gaussian.sigma.cpu().numpy()
             rho[rows] = gaussian.rho.cpu().numpy()
             if n_samples and heads:
@@ -325,6 +332,7 @@ class Predictor:
                 "step": np.tile(step, n * n_samples), "x": draws[..., 0].reshape(-1).astype(np.float64),
                 "y": draws[..., 1].reshape(-1).astype(np.float64)}, columns=list(SAMPLE_COLUMNS))
         report.update({"source": source, "fusion": self.model.config.fusion, "dt": dt,
+                       "separation_m": float(self.separation.distance),
                        "attention_rows": int(len(attention)), "n_samples": int(n_samples),
                        "samples": None if not n_samples else ("hypotheses" if heads else "gaussian")})
         return PredictionResult(predictions, attention, scenes, table, report, samples)
