@@ -143,3 +143,23 @@ def test_simulated_benchmark_rows_and_gain_over_alone(tmp_path: Path) -> None:
     assert "Simulated benchmark (7 runs" in text
     assert "ETH (orca)" in text and "ETH (social_force)" in text  # the two simulators' test sets never pooled
     assert "[improved, nearest-5, motion, collision 5]" in text
+
+
+def test_the_separated_figures_get_their_own_table(tmp_path: Path) -> None:
+    sep = {"distance": 0.25, "iterations": 20, "ade": 0.41, "fde": 0.81, "col_pred": 0.0, "col_gt": 0.02,
+           "moved_m": 0.001}
+    for fold in FOLDS:
+        run = tmp_path / fold
+        run.mkdir(parents=True)
+        record = {"fold": fold, "model": "social_lstm", "fusion": "embed", "recipe": "improved", "seed": 0,
+                  "ade": 0.4, "fde": 0.8, "ade_alone": 0.5, "fde_alone": 1.0, "col_pred": 0.05, "per_file": {},
+                  "col_gt": 0.01, "separated": sep,
+                  "baselines": {"constant_velocity": {"ade": 0.5, "fde": 1.0, "per_file": {}, "col_pred": 0.08,
+                                                      "separated": sep | {"ade": 0.51}}}}
+        (run / "metrics.json").write_text(json.dumps(record))
+    out = make_report(tmp_path)
+    text = out["markdown"].read_text()
+    assert "Separation step" in text and "5.0 -> 0.0 % / 0.400 -> 0.410" in text and "0.500 -> 0.510" in text
+    table = pd.read_csv(tmp_path / "report" / "results_separated.csv")
+    avg = table[(table.scene == "AVG") & (table.model == "Constant velocity")].iloc[0]
+    assert avg.col_pred == pytest.approx(0.08) and avg.col_pred_separated == 0.0

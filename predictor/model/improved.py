@@ -39,6 +39,7 @@ from torch import Tensor
 
 from attention_rl.features import Features, FeatureSpec, frame_axes, last_headings, next_headings
 from predictor.model.collision import collision_hinge
+from predictor.model.contrast import social_nce_loss
 from predictor.model.modes import Encoding
 from predictor.model.network import (
     Gaussian2D,
@@ -404,8 +405,8 @@ def draw_trajectories(predictions: Tensor, covariances: Tensor, n_samples: int,
 def rollout_loss(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any, obs_len: int, pred_len: int,
                  dt: float, teacher_forcing: bool = False, nll_weight: float = 0.01, fde_weight: float = 0.0,
                  detach_mean_in_nll: bool = True, reflect_average: bool | None = None,
-                 collision_weight: float = 0.0, collision_distance: float = 0.2
-                 ) -> tuple[Tensor, dict[str, float]]:
+                 collision_weight: float = 0.0, collision_distance: float = 0.2, contrast_weight: float = 0.0,
+                 contrast_temperature: float = 0.1) -> tuple[Tensor, dict[str, float]]:
     """Training loss on the 12 predicted frames only (no loss on observed frames).
 
     Free-running (default): mean Euclidean error of the rollout's positions (ADE, plus ``fde_weight`` x
@@ -414,7 +415,8 @@ def rollout_loss(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer:
     (the NLL's 1/sigma^2 weighting chased 2 cm errors in the paper recipe). Teacher-forced: the NLL alone.
     ``collision_weight`` adds :func:`predictor.model.collision.collision_hinge` of the free-running rollout: every
     pedestrian of a window is predicted together, so a pair the model walks into each other (closer than
-    ``collision_distance``) is penalised.
+    ``collision_distance``) is penalised. ``contrast_weight`` adds the Social-NCE term
+    (:func:`predictor.model.contrast.social_nce_loss`) on the encoder state at the last observed frame.
     """
     truth = positions[:, obs_len:obs_len + pred_len].to(model.output.weight.dtype)
     r = local_rollout(model, positions, pairs, scorer, obs_len, pred_len, dt,
@@ -434,4 +436,11 @@ def rollout_loss(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer:
         col = collision_hinge(r.predictions, truth, pairs, collision_distance)
         loss = loss + collision_weight * col
         parts["collision"] = float(col.detach())
+    if contrast_weight > 0:
+        if model.contrast is None:
+            raise ValueError("train.contrast_weight > 0 needs the Social-NCE heads (predictor.contrast_dim > 0)")
+        enc = r.encoding
+        nce = social_nce_loss(model.contrast, enc.hidden, enc.to_world, enc.last, truth, pairs, contrast_temperature)
+        loss = loss + contrast_weight * nce
+        parts["contrast"] = float(nce.detach())
     return loss, parts

@@ -40,6 +40,7 @@ import torch
 from torch import Tensor, nn
 
 from attention_rl.features import Features
+from predictor.model.contrast import ContrastHeads
 
 FUSIONS = ("embed", "weighted", "none")
 FRAMES = ("world", "local")
@@ -90,6 +91,8 @@ class ModelConfig(PlainDict):
     mode_hidden: int = 128  # the head's hidden layer
     social_motion: bool = False  # each neighbour in the grid also gives its exact offset and relative displacement in
     #                              the target's frame (TrajNet++'s directional pooling; needs frame=local)
+    contrast_dim: int = 0  # > 0: the Social-NCE heads (predictor.model.contrast) with embeddings of this size, for
+    #                        train.contrast_weight (training only: no prediction reads them)
     mode_scale: bool = False  # the head also reads the log observed speed and scales its residuals by a learned
     #                           factor per trajectory (predictor.model.modes: how a standing walker's collapse)
 
@@ -111,6 +114,10 @@ class ModelConfig(PlainDict):
             raise ValueError(f"predictor.still_rule must be one of {STILL_RULES}, got {self.still_rule!r}")
         if self.sampling not in SAMPLINGS:
             raise ValueError(f"predictor.sampling must be one of {SAMPLINGS}, got {self.sampling!r}")
+        if isinstance(self.contrast_dim, bool) or not isinstance(self.contrast_dim, (int, np.integer)) \
+                or self.contrast_dim < 0 or (self.contrast_dim and self.frame != "local"):
+            raise ValueError(f"predictor.contrast_dim must be an integer >= 0 (> 0 needs predictor.frame=local), "
+                             f"got {self.contrast_dim!r}")
         for name in ("modes", "mode_steps", "mode_hidden"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < (0 if name == "modes"
@@ -347,6 +354,7 @@ class SocialLSTM(nn.Module):
             with torch.no_grad():
                 self.output.weight[0:2].zero_()
                 self.output.bias[0:2].zero_()
+        self.contrast = ContrastHeads(H, config.contrast_dim) if config.contrast_dim else None
         self.modes = (ModeHead(H, config.modes, config.mode_steps, config.mode_hidden, config.mode_scale)
                       if config.modes else None)
 

@@ -49,6 +49,9 @@ class TrainConfig(PlainDict):
     collision_weight: float = 0.0  # rollout loss: weight of the collision hinge (predictor.model.collision)
     collision_distance: float = 0.2  # metres between two predicted centres below which the hinge acts (Col-I's)
     augment: str = "none"  # none | reflect | rotate_reflect: random whole-scene transforms of training windows
+    contrast_weight: float = 0.0  # rollout loss: weight of the Social-NCE term (predictor.model.contrast; needs
+    #                               predictor.contrast_dim > 0)
+    contrast_temperature: float = 0.1  # its softmax temperature
     scale_augment: float = 1.0  # >= 1: each training window scaled about its origin by a factor drawn log-uniformly
     #                             from [1 / it, it] (speeds and spacings together; 1 = off, the rollout recipe only)
     patience: int = 0  # stop after this many epochs without a better validation ADE (0 = never)
@@ -63,13 +66,18 @@ class TrainConfig(PlainDict):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"train.{name} must be one of {allowed}, got {getattr(self, name)!r}")
         for name in ("weight_decay", "min_lr_ratio", "nll_weight", "fde_weight", "collision_weight",
-                     "collision_distance"):
+                     "collision_distance", "contrast_weight"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
                 raise ValueError(f"train.{name} must be a number >= 0, got {value!r}")
         if isinstance(self.scale_augment, bool) or not isinstance(self.scale_augment, (int, float)) \
                 or not 1.0 <= self.scale_augment <= 4.0:
             raise ValueError(f"train.scale_augment must be a number in [1, 4], got {self.scale_augment!r}")
+        if isinstance(self.contrast_temperature, bool) or not isinstance(self.contrast_temperature, (int, float)) \
+                or not self.contrast_temperature > 0:
+            raise ValueError(f"train.contrast_temperature must be a number > 0, got {self.contrast_temperature!r}")
+        if self.contrast_weight > 0 and self.loss != "rollout":
+            raise ValueError("train.contrast_weight > 0 needs train.loss=rollout (the `improved` recipe's training)")
         if self.scale_augment > 1.0 and self.loss != "rollout":
             raise ValueError("train.scale_augment > 1 needs train.loss=rollout (the `improved` recipe's training)")
         if self.collision_weight > 0 and self.loss != "rollout":

@@ -236,7 +236,9 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                                        nll_weight=train_cfg.nll_weight, fde_weight=train_cfg.fde_weight,
                                        reflect_average=None if train_cfg.mirror_in_training else False,
                                        collision_weight=train_cfg.collision_weight,
-                                       collision_distance=train_cfg.collision_distance)
+                                       collision_distance=train_cfg.collision_distance,
+                                       contrast_weight=train_cfg.contrast_weight,
+                                       contrast_temperature=train_cfg.contrast_temperature)
             else:
                 raw = model(pos, b.pairs.to(device), None if b.attention is None else b.attention.to(device))
                 loss = sequence_nll(model, raw, pos, F)
