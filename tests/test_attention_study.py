@@ -22,6 +22,7 @@ from predictor.evaluation.report import ReportError
 from predictor.evaluation.study import (
     STUDY_COLUMNS,
     STUDY_FIGURES,
+    mechanism_differences,
     paired_differences,
     paired_interval,
     scorer_label,
@@ -36,7 +37,8 @@ CELLS = {"improved_none": ("improved", "none", "trained"), "improved_embed": ("i
          "paper_none": ("paper", "none", "trained"), "paper_embed": ("paper", "embed", "trained"),
          "improved_embed_near5": ("improved", "embed", "trained"), "paper_random": ("paper", "embed", "random"),
          "social_none": ("improved", "none", "trained"), "social_embed": ("improved", "embed", "trained"),
-         "social_random": ("improved", "embed", "random")}
+         "social_random": ("improved", "embed", "random"), "social_embed_scale": ("improved", "embed", "trained"),
+         "social_embed_nce": ("improved", "embed", "trained"), "social_embed_grid8": ("improved", "embed", "trained")}
 
 
 # ---------------------------------------------------------------- distance scorer
@@ -116,7 +118,7 @@ def test_each_study_cell_sets_recipe_fusion_and_scorer(cell: str) -> None:
         stem = "real_crowds" if cell == "social_real_crowds" else "default"  # attention_rl/assets/scorer_real_crowds.pt
         assert settings.scorer_label.replace(str(settings.scorer_path), stem) == \
             (stem if near is None else f"{stem}+nearest{near}")
-        assert (near is None) == (cell not in ("improved_embed_near5", "social_embed", "social_real_crowds"))
+        assert (near is None) == (not (cell == "improved_embed_near5" or cell.startswith("social_")))
     else:
         near = cfg.scorer.get("nearest_k")
         assert settings.scorer_label == (kind if near is None else f"{kind}+nearest{near}")
@@ -240,6 +242,35 @@ def test_variants_of_one_recipe_are_kept_apart_and_interacting_pairs_are_differe
     assert diffs.loc[("motion + collision 1", "embed - none", "AVG")].n_pairs == 2
     plain = diffs.loc[("base", "embed - none", "all")]
     assert plain.d_ade_pct == pytest.approx(-2.0) and math.isnan(plain.d_ade_interacting)
+
+
+def test_each_mechanism_is_paired_with_the_variant_without_it() -> None:
+    """Issue 22's ablation: ``motion + collision 1 + nce 0.1`` against ``motion + collision 1`` (one tag fewer), same
+    fusion and scorer; never against a variant that differs by two mechanisms, or by another fusion."""
+    def mech(**train: float) -> dict:
+        return {"config": {"predictor": {"social_motion": True}, "train": {"collision_weight": 1.0, **train}}}
+    records = []
+    for k, fold in enumerate(FOLDS):
+        for seed in (0, 1, 2):
+            base = 0.4 + 0.1 * k + 0.01 * seed
+            control = _record("improved", fold, "embed", "default", seed, base) | mech()
+            nce = _record("improved", fold, "embed", "default", seed, base * (0.97 + 0.01 * seed)) | mech(
+                contrast_weight=0.1) | {"col_pred": 0.03}
+            both = _record("improved", fold, "embed", "default", seed, base * 0.9) | mech(contrast_weight=0.1,
+                                                                                          scale_augment=1.5)
+            other = _record("improved", fold, "none", "default", seed, base * 0.5) | mech(contrast_weight=0.1)
+            records += [control, nce, both, other]
+    rows = study_rows(records)
+    diffs = mechanism_differences(rows).set_index(["fusion", "variant", "comparison", "scope"])
+    got = diffs.loc[("embed", "motion + collision 1", "+ nce 0.1", "AVG")]
+    assert got.n_pairs == 3 and got.d_ade_pct == pytest.approx(-2.0)
+    want = paired_interval(np.array([100 * (0.97 + 0.01 * s - 1) for s in (0, 1, 2)]))
+    assert (got.d_ade_pct_lo, got.d_ade_pct_hi) == pytest.approx(want[1:3])
+    assert diffs.loc[("embed", "motion + collision 1", "+ nce 0.1", "all")].d_col_pred == pytest.approx(-0.02)
+    assert diffs.loc[("embed", "motion + collision 1 + nce 0.1", "+ scale 1.5", "all")].n_pairs == 15
+    names = set(diffs.reset_index()[["variant", "comparison"]].itertuples(index=False, name=None))
+    assert ("motion + collision 1", "+ scale 1.5") not in names  # two mechanisms apart: not a one-step pair
+    assert not (diffs.reset_index()["fusion"] == "none").any()  # `none` has one variant here: nothing to pair
 
 
 def test_duplicate_runs_of_one_cell_are_refused() -> None:

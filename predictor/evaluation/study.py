@@ -44,7 +44,7 @@ COMPARISONS = [
     ("real_crowds nearest-5 - embed nearest-5", ("embed", "real_crowds+nearest5"), ("embed", "default+nearest5")),
     ("real_crowds nearest-5 - none", ("embed", "real_crowds+nearest5"), ("none", "default")),
 ]
-METRICS = ("ade", "fde", "ade_interacting")  # the paired differences
+METRICS = ("ade", "fde", "ade_interacting", "col_pred")  # the paired differences
 DEFAULT_GRID_SIDE = 4.0  # metres: conf/predictor/social_lstm.yaml's neighborhood_size (a run's tag names another)
 
 
@@ -137,6 +137,38 @@ def _variant(rows: pd.DataFrame, fusion: str, scorer: str) -> pd.DataFrame:
     return part.set_index(["fold", "seed"])
 
 
+def _scoped_records(t: pd.DataFrame, c: pd.DataFrame, head: dict[str, Any]) -> list[dict[str, Any]]:
+    """Paired records of treatment and control runs indexed by (fold, seed): every pair, each fold, and the
+    five-fold average per seed that has all five folds in both."""
+    both = t.index.intersection(c.index)
+    if len(both) == 0:
+        return []
+    t, c = t.loc[both], c.loc[both]
+    scopes: list[tuple[str, pd.DataFrame, pd.DataFrame]] = [("all", t, c)]
+    for fold in [f for f in FOLDS if f in set(both.get_level_values("fold"))]:
+        scopes.append((fold, t.xs(fold, level="fold", drop_level=False), c.xs(fold, level="fold", drop_level=False)))
+    seeds = sorted(s for s in set(both.get_level_values("seed")) if all((f, s) in both for f in FOLDS))
+    if seeds:  # five-fold averages per seed
+        avg_t = pd.DataFrame({m: [t.loc[[(f, s) for f in FOLDS], m].mean(skipna=False) for s in seeds]
+                              for m in METRICS})
+        avg_c = pd.DataFrame({m: [c.loc[[(f, s) for f in FOLDS], m].mean(skipna=False) for s in seeds]
+                              for m in METRICS})
+        scopes.append(("AVG", avg_t, avg_c))
+    records = []
+    for scope, a, b in scopes:
+        record: dict[str, Any] = head | {"scope": scope, "n_pairs": len(a)}
+        for m in METRICS:
+            x, y = a[m].to_numpy(float), b[m].to_numpy(float)
+            if np.isnan(x).any() or np.isnan(y).any():
+                x, y = np.array([]), np.array([])
+            mean, lo, hi, p = paired_interval(x - y)
+            rel, rlo, rhi, _ = paired_interval(100.0 * (x - y) / y)
+            record |= {f"d_{m}": mean, f"d_{m}_lo": lo, f"d_{m}_hi": hi, f"p_{m}": p,
+                       f"d_{m}_pct": rel, f"d_{m}_pct_lo": rlo, f"d_{m}_pct_hi": rhi}
+        records.append(record)
+    return records
+
+
 def paired_differences(rows: pd.DataFrame) -> pd.DataFrame:
     """Per recipe and variant, comparison and scope (``all`` pairs, one fold, or ``AVG``: the five-fold average
     per seed): n pairs and, for each of :data:`METRICS`, the mean difference in metres and in per cent of the
@@ -144,36 +176,28 @@ def paired_differences(rows: pd.DataFrame) -> pd.DataFrame:
     records = []
     for (recipe, variant), group in rows.groupby(["recipe", "variant"], sort=True):
         for name, (t_fusion, t_scorer), (c_fusion, c_scorer) in COMPARISONS:
-            treat = _variant(group, t_fusion, t_scorer)
-            ctrl = _variant(group, c_fusion, c_scorer)
-            both = treat.index.intersection(ctrl.index)
-            if len(both) == 0:
-                continue
-            t, c = treat.loc[both], ctrl.loc[both]
-            scopes: list[tuple[str, pd.DataFrame, pd.DataFrame]] = [("all", t, c)]
-            for fold in [f for f in FOLDS if f in set(both.get_level_values("fold"))]:
-                scopes.append((fold, t.xs(fold, level="fold", drop_level=False),
-                               c.xs(fold, level="fold", drop_level=False)))
-            seeds = sorted(s for s in set(both.get_level_values("seed"))
-                           if all((f, s) in both for f in FOLDS))
-            if seeds:  # five-fold averages per seed
-                avg_t = pd.DataFrame({m: [t.loc[[(f, s) for f in FOLDS], m].mean(skipna=False) for s in seeds]
-                                      for m in METRICS})
-                avg_c = pd.DataFrame({m: [c.loc[[(f, s) for f in FOLDS], m].mean(skipna=False) for s in seeds]
-                                      for m in METRICS})
-                scopes.append(("AVG", avg_t, avg_c))
-            for scope, a, b in scopes:
-                record: dict[str, Any] = {"recipe": recipe, "variant": variant, "comparison": name, "scope": scope,
-                                          "n_pairs": len(a)}
-                for m in METRICS:
-                    x, y = a[m].to_numpy(float), b[m].to_numpy(float)
-                    if np.isnan(x).any() or np.isnan(y).any():
-                        x, y = np.array([]), np.array([])
-                    mean, lo, hi, p = paired_interval(x - y)
-                    rel, rlo, rhi, _ = paired_interval(100.0 * (x - y) / y)
-                    record |= {f"d_{m}": mean, f"d_{m}_lo": lo, f"d_{m}_hi": hi, f"p_{m}": p,
-                               f"d_{m}_pct": rel, f"d_{m}_pct_lo": rlo, f"d_{m}_pct_hi": rhi}
-                records.append(record)
+            records += _scoped_records(_variant(group, t_fusion, t_scorer), _variant(group, c_fusion, c_scorer),
+                                       {"recipe": recipe, "variant": variant, "comparison": name})
+    return pd.DataFrame(records)
+
+
+def mechanism_differences(rows: pd.DataFrame) -> pd.DataFrame:
+    """Issue 22's ablation: each variant against the variant with one mechanism fewer (its tags less one, e.g.
+    ``motion + collision 1 + nce 0.1`` against ``motion + collision 1``), same recipe, fusion and scorer, paired
+    by fold and seed; columns as :func:`paired_differences`', ``variant`` the control's, ``comparison``
+    ``+ <mechanism>``."""
+    records = []
+    for (recipe, fusion, scorer), group in rows.groupby(["recipe", "fusion", "scorer"], sort=True):
+        variants = {v: ([] if v == "base" else v.split(" + ")) for v in set(group["variant"])}
+        for treat, t_tags in sorted(variants.items()):
+            for ctrl, c_tags in sorted(variants.items()):
+                extra = [tag for tag in t_tags if tag not in c_tags]
+                if len(t_tags) != len(c_tags) + 1 or len(extra) != 1 or not set(c_tags) <= set(t_tags):
+                    continue
+                part = group.set_index(["fold", "seed"])
+                records += _scoped_records(part[part["variant"] == treat], part[part["variant"] == ctrl],
+                                           {"recipe": recipe, "variant": ctrl, "comparison": f"+ {extra[0]}",
+                                            "fusion": fusion, "scorer": scorer})
     return pd.DataFrame(records)
 
 
@@ -203,6 +227,28 @@ def differences_markdown(diffs: pd.DataFrame) -> str:
                          f"{'-' if r['p_ade'] != r['p_ade'] else format(r['p_ade'], '.3f')} | {inter} |")
         lines.append("")
     return "\n".join(lines)
+
+
+def mechanisms_markdown(diffs: pd.DataFrame) -> str:
+    """Issue 22's ablation table: one row per (mechanism added, control variant, fusion, scorer, scope)."""
+    lines = ["### Mechanisms, one at a time (a variant - the same variant without that mechanism, same fold and seed)",
+             "", "| recipe | control variant | fusion / scorer | + mechanism | scope | pairs | ΔADE % | ΔFDE % | ΔADE m "
+             "| ΔADE interacting % | ΔCol-I (points) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for _, r in diffs.iterrows():
+        inter = "-" if r["d_ade_interacting"] != r["d_ade_interacting"] else _ci(r, "d_ade_interacting_pct", "+.1f")
+        lines.append(f"| {r['recipe']} | {r['variant']} | {r['fusion']} / {r['scorer']} | {r['comparison']} | "
+                     f"{r['scope']} | {r['n_pairs']} | {_ci(r, 'd_ade_pct', '+.1f')} | {_ci(r, 'd_fde_pct', '+.1f')} | "
+                     f"{_ci(r, 'd_ade', '+.3f')} | {inter} | {_points(r)} |")
+    return "\n".join(lines) + "\n"
+
+
+def _points(r: pd.Series) -> str:
+    """Col-I's paired difference in percentage points (Col-I is a share), '-' where a run lacks it."""
+    if r["d_col_pred"] != r["d_col_pred"]:
+        return "-"
+    scaled = pd.Series({k: 100.0 * r[f"d_col_pred{k}"] for k in ("", "_lo", "_hi")}).rename(
+        {"": "d", "_lo": "d_lo", "_hi": "d_hi"})
+    return _ci(scaled, "d", "+.1f")
 
 
 def plot_differences(diffs: pd.DataFrame, path: Path) -> None:
@@ -264,4 +310,9 @@ def study_sections(records: list[dict[str, Any]], out_dir: Path, csv_path: Path 
         plot_differences(diffs, out_dir / "attention_study_differences.png")
         written["plot_study_differences"] = out_dir / "attention_study_differences.png"
     sections.append(differences_markdown(diffs))
+    mechanisms = mechanism_differences(rows)
+    if not mechanisms.empty:
+        mechanisms.to_csv(out_dir / "mechanism_differences.csv", index=False, float_format="%.6f")
+        written["mechanism_differences"] = out_dir / "mechanism_differences.csv"
+        sections.append(mechanisms_markdown(mechanisms))
     return sections
