@@ -38,7 +38,8 @@ CELLS = {"improved_none": ("improved", "none", "trained"), "improved_embed": ("i
          "improved_embed_near5": ("improved", "embed", "trained"), "paper_random": ("paper", "embed", "random"),
          "social_none": ("improved", "none", "trained"), "social_embed": ("improved", "embed", "trained"),
          "social_random": ("improved", "embed", "random"), "social_embed_scale": ("improved", "embed", "trained"),
-         "social_embed_nce": ("improved", "embed", "trained"), "social_embed_grid8": ("improved", "embed", "trained")}
+         "social_embed_nce": ("improved", "embed", "trained"), "social_embed_grid8": ("improved", "embed", "trained"),
+         "social_embed_meanpool": ("improved", "embed", "trained")}
 
 
 # ---------------------------------------------------------------- distance scorer

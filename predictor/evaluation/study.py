@@ -66,7 +66,7 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     """What a run adds to its recipe's model and training (issue 22's mechanisms), from its recorded config:
     ``motion`` (``predictor.social_motion``), ``collision <w>`` (``train.collision_weight``), ``grid <s> m``
     (``predictor.neighborhood_size`` other than the default), ``nce <w>`` (``train.contrast_weight``), ``scale <s>``
-    (``train.scale_augment``); [] for none of them."""
+    (``train.scale_augment``), ``mean pool`` (``predictor.pooling=mean``); [] for none of them."""
     config = record.get("config") or {}
     predictor = config.get("predictor") or {}
     tags = ["motion"] if predictor.get("social_motion") else []
@@ -77,6 +77,7 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     tags += [f"nce {contrast:g}"] if contrast > 0 else []
     scale = float(train.get("scale_augment") or 1.0)
     tags += [f"scale {scale:g}"] if scale > 1 else []
+    tags += ["mean pool"] if predictor.get("pooling") == "mean" else []
     side = predictor.get("neighborhood_size")
     return tags + ([f"grid {float(side):g} m"] if side is not None and float(side) != DEFAULT_GRID_SIDE else [])
 

@@ -45,7 +45,8 @@ from predictor.model.contrast import ContrastHeads
 FUSIONS = ("embed", "weighted", "none")
 FRAMES = ("world", "local")
 SAMPLINGS = ("step", "trajectory")
-STILL_RULES = ("stay", "cv")  # what a standing pedestrian (still_speed) is predicted to do
+STILL_RULES = ("stay", "cv")
+POOLINGS = ("sum", "mean")  # how the social grid pools the neighbours of one cell  # what a standing pedestrian (still_speed) is predicted to do
 
 
 class PlainDict:
@@ -91,6 +92,7 @@ class ModelConfig(PlainDict):
     mode_hidden: int = 128  # the head's hidden layer
     social_motion: bool = False  # each neighbour in the grid also gives its exact offset and relative displacement in
     #                              the target's frame (TrajNet++'s directional pooling; needs frame=local)
+    pooling: str = "sum"  # sum (Social-LSTM) | mean: each cell of the social grid the mean of its neighbours (pool)
     contrast_dim: int = 0  # > 0: the Social-NCE heads (predictor.model.contrast) with embeddings of this size, for
     #                        train.contrast_weight (training only: no prediction reads them)
     mode_scale: bool = False  # the head also reads the log observed speed and scales its residuals by a learned
@@ -110,6 +112,8 @@ class ModelConfig(PlainDict):
         if self.still_speed > 0 and not self.cv_residual:
             raise ValueError("predictor.still_speed > 0 needs predictor.cv_residual=true (a standing pedestrian "
                              "is predicted by constant velocity, i.e. still)")
+        if self.pooling not in POOLINGS:
+            raise ValueError(f"predictor.pooling must be one of {POOLINGS}, got {self.pooling!r}")
         if self.still_rule not in STILL_RULES:
             raise ValueError(f"predictor.still_rule must be one of {STILL_RULES}, got {self.still_rule!r}")
         if self.sampling not in SAMPLINGS:
@@ -259,10 +263,15 @@ def grid_cells_from_offsets(d: Tensor, pairs: PairIndex, config: ModelConfig) ->
 
 
 def pool(values: Tensor, index: Tensor, n_peds: int, config: ModelConfig) -> Tensor:
-    """Sum-pool per-pair values (M, D) into their (target, cell) -> (N, G^2 * D), cell-major."""
+    """Pool per-pair values (M, D) into their (target, cell) -> (N, G^2 * D), cell-major: their sum
+    (``pooling=sum``, Social-LSTM's), or their mean over the cell's neighbours (``pooling=mean``: a cell's value does
+    not grow with how many people stand in it, so a crowd denser than any seen in training is no larger input)."""
     G2 = config.grid_size**2
     out = values.new_zeros(n_peds * G2, values.shape[-1])
     out.index_add_(0, index, values)
+    if config.pooling == "mean":
+        count = values.new_zeros(n_peds * G2).index_add_(0, index, values.new_ones(index.shape[0]))
+        out = out / count.clamp_min(1.0)[:, None]
     return out.view(n_peds, G2 * values.shape[-1])
 
 
