@@ -99,3 +99,28 @@ def test_separated_figures_read_predictions_not_the_future():
 def test_bad_settings_are_refused(distance, iterations):
     with pytest.raises(ValueError, match="distance|iterations"):
         SeparationSettings(distance, iterations)
+
+
+def test_predict_separates_its_output_only_when_asked():
+    """Two walkers heading straight at each other: the untrained `improved` model predicts constant velocity, whose
+    paths meet; with separation on, the written predictions keep 0.2 m apart and nothing else changes."""
+    import pandas as pd
+
+    from predictor.model.network import ModelConfig, SocialLSTM
+    from predictor.use.api import Predictor
+
+    frames = np.arange(8)
+    table = pd.DataFrame({"frame": np.concatenate([frames, frames]), "ped": np.repeat([1, 2], 8),
+                          "x": np.concatenate([-6.0 + 0.5 * frames, 6.0 - 0.5 * frames]), "y": 0.0})
+    model = SocialLSTM(ModelConfig(fusion="none", frame="local", cv_residual=True, reflect_average=True))
+    plain = Predictor(model).predict_result(table)
+    apart = Predictor(model, separation=SeparationSettings(0.25, 20)).predict_result(table)
+    assert plain.report["separation_m"] == 0.0 and apart.report["separation_m"] == 0.25
+
+    def paths(result):
+        p = result.predictions.sort_values(["ped", "step"])
+        return p[["x", "y"]].to_numpy().reshape(2, -1, 2)
+
+    assert metrics.collisions(paths(plain), [0, 2]).all()
+    assert not metrics.collisions(paths(apart), [0, 2]).any()
+    pd.testing.assert_frame_equal(plain.predictions.drop(columns=["x", "y"]), apart.predictions.drop(columns=["x", "y"]))
