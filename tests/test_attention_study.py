@@ -39,7 +39,7 @@ CELLS = {"improved_none": ("improved", "none", "trained"), "improved_embed": ("i
          "social_none": ("improved", "none", "trained"), "social_embed": ("improved", "embed", "trained"),
          "social_random": ("improved", "embed", "random"), "social_embed_scale": ("improved", "embed", "trained"),
          "social_embed_nce": ("improved", "embed", "trained"), "social_embed_grid8": ("improved", "embed", "trained"),
-         "social_embed_meanpool": ("improved", "embed", "trained")}
+         "social_embed_meanpool": ("improved", "embed", "trained"), "social_none_nce": ("improved", "none", "trained")}
 
 
 # ---------------------------------------------------------------- distance scorer

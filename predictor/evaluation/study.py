@@ -163,7 +163,8 @@ def _scoped_records(t: pd.DataFrame, c: pd.DataFrame, head: dict[str, Any]) -> l
             if np.isnan(x).any() or np.isnan(y).any():
                 x, y = np.array([]), np.array([])
             mean, lo, hi, p = paired_interval(x - y)
-            rel, rlo, rhi, _ = paired_interval(100.0 * (x - y) / y)
+            # per cent of the control; none where a control is 0 (a Col-I of 0 %: the points say it)
+            rel, rlo, rhi, _ = paired_interval(100.0 * (x - y) / y) if (y != 0).all() else (math.nan,) * 4
             record |= {f"d_{m}": mean, f"d_{m}_lo": lo, f"d_{m}_hi": hi, f"p_{m}": p,
                        f"d_{m}_pct": rel, f"d_{m}_pct_lo": rlo, f"d_{m}_pct_hi": rhi}
         records.append(record)
