@@ -163,3 +163,14 @@ def test_the_separated_figures_get_their_own_table(tmp_path: Path) -> None:
     table = pd.read_csv(tmp_path / "report" / "results_separated.csv")
     avg = table[(table.scene == "AVG") & (table.model == "Constant velocity")].iloc[0]
     assert avg.col_pred == pytest.approx(0.08) and avg.col_pred_separated == 0.0
+
+
+def test_runs_kept_elsewhere_are_read_with_the_sweep(tmp_path: Path) -> None:
+    """``--with DIR``: a mechanism's runs beside the study's controls make one report; a missing one is named."""
+    write_run(tmp_path / "main", "eth", "social_lstm", "embed", 0, 0.6)
+    write_run(tmp_path / "elsewhere", "hotel", "social_lstm", "embed", 0, 0.3)
+    out = make_report(tmp_path / "main", tmp_path / "out", also=[tmp_path / "elsewhere"])
+    runs = pd.read_csv(out["runs"])
+    assert {"eth", "hotel"} <= set(runs.fold)
+    with pytest.raises(ReportError, match="nowhere"):
+        make_report(tmp_path / "main", tmp_path / "out", also=[tmp_path / "nowhere"])

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import pandas as pd
 
@@ -116,15 +116,20 @@ def _read_metrics(path: Path) -> dict[str, Any]:
     return record
 
 
-def read_records(sweep_dir: Path) -> list[tuple[Path, dict[str, Any]]]:
-    """Every metrics.json below ``sweep_dir`` with its path, checked (a bad one is named)."""
-    paths = sorted(sweep_dir.rglob("metrics.json"))
+Sources = Path | Sequence[Path]  # one sweep directory, or several read as one (pipelines.report --with)
+
+
+def read_records(sweep_dir: Sources) -> list[tuple[Path, dict[str, Any]]]:
+    """Every metrics.json below ``sweep_dir`` (one directory or several) with its path, checked (a bad one is
+    named)."""
+    dirs = [Path(sweep_dir)] if isinstance(sweep_dir, (str, Path)) else [Path(d) for d in sweep_dir]
+    paths = sorted(path for d in dirs for path in d.rglob("metrics.json"))
     if not paths:
-        raise ReportError(f"{sweep_dir}: no metrics.json found below this directory")
+        raise ReportError(f"{', '.join(map(str, dirs))}: no metrics.json found below this directory")
     return [(path, _read_metrics(path)) for path in paths]
 
 
-def collect_runs(sweep_dir: Path) -> pd.DataFrame:
+def collect_runs(sweep_dir: Sources) -> pd.DataFrame:
     """One row per (run, scene row): fold-level rows have ``file`` = None, per-file rows name the file."""
     rows: list[dict[str, Any]] = []
     dedicated_baselines: set[tuple[str, str]] = set()
@@ -277,7 +282,7 @@ def separated_markdown(table: pd.DataFrame) -> str:
 PER_TYPE_KEYS = ("n", "ade", "fde", "ade_alone", "fde_alone", "col_pred", "col_gt")
 
 
-def collect_per_type(sweep_dir: Path) -> pd.DataFrame:
+def collect_per_type(sweep_dir: Sources) -> pd.DataFrame:
     """One row per (run, TrajNet++ category) of every metrics.json with ``per_type``; each category's baselines
     once per fold (deterministic: the same in every run of a fold)."""
     rows: list[dict[str, Any]] = []
@@ -448,7 +453,7 @@ def plot_comparison(table: pd.DataFrame, path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def stage2_sections(sweep_dir: Path, out_dir: Path, written: dict[str, Path]) -> list[str]:
+def stage2_sections(sweep_dir: Sources, out_dir: Path, written: dict[str, Path]) -> list[str]:
     """The stage 2 tables and plots (five folds and the paper's six rows, deterministic and best-of-20)."""
     runs = collect_runs(sweep_dir)
     runs.to_csv(out_dir / "runs.csv", index=False)

@@ -15,9 +15,11 @@ for m in results/attention_study/runs/*/*/metrics.json; do
     added=$((added + 1))
   fi
 done
-[ "$added" -gt 0 ] || exit 0
-OMP_NUM_THREADS=1 "$py" -m pipelines.report results/attention_study/runs --out results/attention_study/report \
-  --study-csv results/attention_study.csv > /dev/null && git add results/attention_study/report results/attention_study.csv
+[ "$added" -gt 0 ] || [ "${FORCE:-0}" = 1 ] || exit 0
+# issue 22's mechanism runs made outside the study (results/social/sweep_nce.sh, sweep_grid8.sh) are paired with
+# its social_embed controls in the same report
+OMP_NUM_THREADS=1 "$py" -m pipelines.report results/attention_study/runs --with results/social/runs/nce \
+  --with results/social/runs/grid8 --out results/attention_study/report --study-csv results/attention_study.csv > /dev/null && git add results/attention_study/report results/attention_study.csv
 n=$(git ls-files 'results/attention_study/runs/*/*/metrics.json' | wc -l)
 git commit -q -m "Attention study: $added more run(s) landed ($n in all), report regenerated" \
   -- results/attention_study/runs results/attention_study/report results/attention_study.csv && echo "committed $added ($n in all)"
