@@ -44,8 +44,9 @@ MACHINE_KEYS = ("resume", "train.progress_bar", "train.attention_cache_dir", "tr
                 "eval.plots", "eval.trajectory_plots", "data.root", "data.cache_dir", "eval.category_workers",
                 "eval.category_cache_dir")
 # Keys that only add figures to metrics.json and change none of the others: a run recorded without them (or
-# with other values) is still recognised as finished; its metrics.json simply lacks (or has other) per_type.
-FIGURE_KEYS = ("eval.per_type", "eval.categories")
+# with other values) is still recognised as finished; its metrics.json simply lacks (or has other) per_type or
+# separated figures.
+FIGURE_KEYS = ("eval.per_type", "eval.categories", "eval.separation")
 
 
 # Keys added to the job config after runs were recorded, with the value those runs had implicitly: at that
