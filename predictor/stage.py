@@ -23,7 +23,6 @@ from predictor.data.eth_ucy import ALL_SCENES, DataConfig, WindowSet, load_split
 from predictor.data.synthetic import make_synthetic_dataset
 from predictor.evaluation.baselines import fit_sampled_cv
 from predictor.evaluation.categories import PerTypeSettings
-from predictor.model.separation import SeparationSettings
 from predictor.evaluation.record import (
     BASELINES,
     SAMPLED_CV_SEED,
@@ -31,6 +30,7 @@ from predictor.evaluation.record import (
     model_metrics,
     with_type_baselines,
 )
+from predictor.model.separation import SeparationSettings
 from predictor.training.attention_cache import scorer_fingerprint
 from predictor.training.checkpoint import CheckpointError, load_checkpoint
 from predictor.training.loop import train

@@ -82,8 +82,11 @@ def test_synthetic_with_orca_keeps_humans_apart(tmp_path):
 def test_social_force_crowds_avoid_each_other_and_leave_logging_alone(tmp_path, monkeypatch):
     """pysocialforce's humans swerve (straight lines would pass through each other), reach their goals, and its
     import neither changes the root logger nor writes its file.log where we run."""
-    pytest.importorskip("pysocialforce")
+    import importlib.util
     import logging
+
+    if importlib.util.find_spec("pysocialforce") is None:  # not importorskip: importing it is what is tested
+        pytest.skip("pysocialforce is not installed")
 
     monkeypatch.chdir(tmp_path)
     root_logger = logging.getLogger()
