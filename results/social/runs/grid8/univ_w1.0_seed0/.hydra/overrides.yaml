@@ -1,0 +1,11 @@
+- seed=0
+- predictor.fusion=embed
+- modes.k=0
+- predictor.social_motion=True
+- train.collision_weight=1
+- predictor.neighborhood_size=8.0
+- data.fold=univ
+- train.num_threads=1
+- train.progress_bar=False
+- eval.plots=False
+- resume=True
