@@ -191,20 +191,20 @@ def mechanism_differences(rows: pd.DataFrame) -> pd.DataFrame:
     records = []
     for (recipe, fusion, scorer), group in rows.groupby(["recipe", "fusion", "scorer"], sort=True):
         variants = {v: ([] if v == "base" else v.split(" + ")) for v in set(group["variant"])}
+        part = group.set_index(["fold", "seed"])
         for treat, t_tags in sorted(variants.items()):
             for ctrl, c_tags in sorted(variants.items()):
                 extra = [tag for tag in t_tags if tag not in c_tags]
                 if len(t_tags) != len(c_tags) + 1 or len(extra) != 1 or not set(c_tags) <= set(t_tags):
                     continue
-                part = group.set_index(["fold", "seed"])
                 records += _scoped_records(part[part["variant"] == treat], part[part["variant"] == ctrl],
                                            {"recipe": recipe, "variant": ctrl, "comparison": f"+ {extra[0]}",
                                             "fusion": fusion, "scorer": scorer})
     return pd.DataFrame(records)
 
 
-def _ci(r: pd.Series, key: str, fmt: str, unit: str = "") -> str:
-    mean, lo, hi = r[key], r[f"{key}_lo"], r[f"{key}_hi"]
+def _ci(r: pd.Series, key: str, fmt: str, unit: str = "", scale: float = 1.0) -> str:
+    mean, lo, hi = (scale * r[k] for k in (key, f"{key}_lo", f"{key}_hi"))
     if lo != lo:
         return f"{mean:{fmt}}{unit}"
     return f"{mean:{fmt}}{unit} [{lo:{fmt}}, {hi:{fmt}}]"
@@ -238,19 +238,13 @@ def mechanisms_markdown(diffs: pd.DataFrame) -> str:
              "| ΔADE interacting % | ΔCol-I (points) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for _, r in diffs.iterrows():
         inter = "-" if r["d_ade_interacting"] != r["d_ade_interacting"] else _ci(r, "d_ade_interacting_pct", "+.1f")
+        # Col-I is a share: its difference in percentage points
+        points = "-" if r["d_col_pred"] != r["d_col_pred"] else _ci(r, "d_col_pred", "+.1f", scale=100.0)
         lines.append(f"| {r['recipe']} | {r['variant']} | {r['fusion']} / {r['scorer']} | {r['comparison']} | "
                      f"{r['scope']} | {r['n_pairs']} | {_ci(r, 'd_ade_pct', '+.1f')} | {_ci(r, 'd_fde_pct', '+.1f')} | "
-                     f"{_ci(r, 'd_ade', '+.3f')} | {inter} | {_points(r)} |")
+                     f"{_ci(r, 'd_ade', '+.3f')} | {inter} | {points} |")
     return "\n".join(lines) + "\n"
 
-
-def _points(r: pd.Series) -> str:
-    """Col-I's paired difference in percentage points (Col-I is a share), '-' where a run lacks it."""
-    if r["d_col_pred"] != r["d_col_pred"]:
-        return "-"
-    scaled = pd.Series({k: 100.0 * r[f"d_col_pred{k}"] for k in ("", "_lo", "_hi")}).rename(
-        {"": "d", "_lo": "d_lo", "_hi": "d_hi"})
-    return _ci(scaled, "d", "+.1f")
 
 
 def plot_differences(diffs: pd.DataFrame, path: Path) -> None:
