@@ -120,7 +120,31 @@ class AttentionScorer(nn.Module):
         return masked_softmax(logits, m), logits * mf
 
     def weights_and_logits(self, features: Features) -> tuple[Tensor, Tensor]:
-        """Weights and logits (..., Q, P) only, as the frozen scorer exports them (no h, no mlp2).
+        """Weights and logits (..., Q, P) only, as the frozen scorer exports them (no h, no mlp2)."""
+        lead = features.pair_mask.shape
+        if lead[-1] == 0:
+            z = features.pair_feats.new_zeros(lead)
+            return z, z
+        e, mask = self._pair_embeddings(features)
+        weights, logits = self._weights(e, mask)
+        return weights.view(lead), logits.view(lead)
+
+    def weights_and_crowd(self, features: Features) -> tuple[Tensor, Tensor]:
+        """Weights (..., Q, P) and each target's crowd embedding sum_j w_ij h_ij (..., Q, mlp2_dims[-1]): what
+        SARL's value head reads, and what stage 2's ``fusion=crowd`` feeds the LSTM (0 for a target alone)."""
+        lead = features.pair_mask.shape
+        if lead[-1] == 0:
+            z = features.pair_feats.new_zeros(lead)
+            return z, z.new_zeros((*lead[:-1], self.output_dim))
+        e, mask = self._pair_embeddings(features)
+        N, P = mask.shape
+        h = self.mlp2(e.reshape(N * P, -1)).view(N, P, -1)
+        weights, _ = self._weights(e, mask)
+        crowd = (weights[..., None] * h).sum(dim=1)
+        return weights.view(lead), crowd.view(*lead[:-1], self.output_dim)
+
+    def _pair_embeddings(self, features: Features) -> tuple[Tensor, Tensor]:
+        """mlp1's pair embeddings e_ij (N, P, d1) and the mask (N, P), the leading dims folded into N.
 
         The first Linear of mlp1 is split by input part: W x = W_s self_i + W_p pair_ij + W_m map_j + b,
         the same function and parameters, but the map part (48 of the 57 inputs) is multiplied once per
@@ -129,11 +153,7 @@ class AttentionScorer(nn.Module):
         with ``features.neighbours`` (``nearest_k``) the pairs' map parts are read by neighbour index.
         """
         mask, pair, self_feats = features.pair_mask, features.pair_feats, features.self_feats
-        lead = mask.shape
-        P = lead[-1]
-        if P == 0:
-            z = pair.new_zeros(lead)
-            return z, z
+        P = mask.shape[-1]
         first = self.mlp1[0]
         d_self, d_pair = SELF_DIM, pair.shape[-1]
         if d_self + d_pair + features.maps.shape[-1] != self.input_dim:
@@ -157,8 +177,7 @@ class AttentionScorer(nn.Module):
         e = hidden.reshape(N * P, -1)
         for layer in list(self.mlp1)[1:]:
             e = layer(e)
-        weights, logits = self._weights(e.view(N, P, -1), mask.reshape(N, P))
-        return weights.view(lead), logits.view(lead)
+        return e.view(N, P, -1), mask.reshape(N, P)
 
     def forward(self, features: Features) -> tuple[Tensor, Tensor, Tensor]:
         """-> weights (..., Q, P) (rows sum to 1 over present neighbours, 0 elsewhere),

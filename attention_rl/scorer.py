@@ -124,13 +124,19 @@ def _check_spec(file_spec: dict, expected: FeatureSpec) -> None:
 
 
 class FrozenScorer:
-    """Attention weights of a frozen scorer on whole scenes (no grad, eval mode)."""
+    """Attention weights of a frozen scorer on whole scenes (no grad, eval mode).
+
+    With ``trainable`` it is a view of a scorer that stage 2 fine-tunes end to end (``predictor.finetune_scorer``:
+    the model owns that copy of the weights): the same computations, with gradient to the weights."""
 
     def __init__(self, scorer: AttentionScorer, provenance: Mapping[str, Any] | None = None,
-                 source: Mapping[str, Any] | None = None) -> None:
-        self.scorer = scorer.eval()
-        for p in self.scorer.parameters():
-            p.requires_grad_(False)
+                 source: Mapping[str, Any] | None = None, trainable: bool = False) -> None:
+        self.trainable = trainable
+        self.scorer = scorer
+        if not trainable:
+            scorer.eval()
+            for p in self.scorer.parameters():
+                p.requires_grad_(False)
         self.spec: FeatureSpec = scorer.spec
         self.provenance: dict = dict(provenance or {})
         # how to build this scorer again (:func:`build_scorer`): stage 2 checkpoints keep it
@@ -155,7 +161,6 @@ class FrozenScorer:
         self.scorer.to(device)
         return self
 
-    @torch.no_grad()
     def attention(
         self,
         positions: Tensor | np.ndarray,
@@ -175,38 +180,54 @@ class FrozenScorer:
         nearest neighbours get weights. All frames are computed vectorised, in chunks of frames
         so that memory stays bounded and in cache (PAIRS_PER_CHUNK rows at a time).
         """
-        pos, vel, pres, rad, head, single = attention_inputs(self.device, positions, velocities, present, radii,
-                                                             headings)
-        T, P = pos.shape[:2]
-        pairs_per_frame = P * (P if self.nearest_k is None else min(self.nearest_k, P))
-        step = max(1, PAIRS_PER_CHUNK // max(1, pairs_per_frame))
-        w_out, l_out = [], []
-        for a in range(0, T, step):
-            sl = slice(a, a + step)
-            feats = frame_features(pos[sl], vel[sl], None if rad is None else rad[sl], pres[sl],
-                                   headings=None if head is None else head[sl], spec=self.spec,
-                                   maps_by_neighbour=True, nearest_k=self.nearest_k)
-            w, logit = self.scorer.weights_and_logits(feats)
-            if feats.neighbours is not None:
-                # back to (t, P, P): each row's k' indices are distinct, the masked slots hold 0
-                full = (*feats.neighbours.shape[:-1], P)
-                w = w.new_zeros(full).scatter_(-1, feats.neighbours, w)
-                if return_logits:
-                    logit = logit.new_zeros(full).scatter_(-1, feats.neighbours, logit)
-            w_out.append(w)
-            l_out.append(logit)
-
-        def joined(parts: list[Tensor]) -> Tensor:
-            if not parts:
-                return pos.new_zeros((0, P, P))
-            return parts[0] if len(parts) == 1 else torch.cat(parts)
-
-        weights = joined(w_out)
-        logits = joined(l_out) if return_logits else None
-        if single:
-            weights = weights[0]
-            logits = logits[0] if logits is not None else None
+        weights, logits = self._frames(positions, velocities, present, radii, headings,
+                                       lambda f: self.scorer.weights_and_logits(f), (True, return_logits))
         return (weights, logits) if return_logits else weights
+
+    def crowd(
+        self,
+        positions: Tensor | np.ndarray,
+        velocities: Tensor | np.ndarray,
+        present: Tensor | np.ndarray,
+        radii: Tensor | np.ndarray | None = None,
+        headings: Tensor | np.ndarray | None = None,
+    ) -> tuple[Tensor, Tensor]:
+        """Weights (T, P, P) as :meth:`attention` and each target's crowd embedding sum_j w_ij h_ij
+        (T, P, d2) (SARL's pooled state; 0 for a pedestrian alone or absent)."""
+        return self._frames(positions, velocities, present, radii, headings,
+                            lambda f: self.scorer.weights_and_crowd(f), (True, False))
+
+    @property
+    def output_dim(self) -> int:
+        """The width of :meth:`crowd`'s embedding."""
+        return int(self.scorer.output_dim)
+
+    def _frames(self, positions: Any, velocities: Any, present: Any, radii: Any, headings: Any,
+                run: Any, scatter: tuple[bool, bool]) -> tuple[Tensor, Tensor]:
+        """``run`` (features -> two outputs) over all frames in chunks; an output with ``scatter`` is per
+        neighbour and goes back from the k nearest slots to (T, P, P). Gradient only when ``trainable``."""
+        with torch.set_grad_enabled(self.trainable and torch.is_grad_enabled()):
+            pos, vel, pres, rad, head, single = attention_inputs(self.device, positions, velocities, present,
+                                                                 radii, headings)
+            T, P = pos.shape[:2]
+            pairs_per_frame = P * (P if self.nearest_k is None else min(self.nearest_k, P))
+            step = max(1, PAIRS_PER_CHUNK // max(1, pairs_per_frame))
+            parts: tuple[list[Tensor], list[Tensor]] = ([], [])
+            for a in range(0, T, step):
+                sl = slice(a, a + step)
+                feats = frame_features(pos[sl], vel[sl], None if rad is None else rad[sl], pres[sl],
+                                       headings=None if head is None else head[sl], spec=self.spec,
+                                       maps_by_neighbour=True, nearest_k=self.nearest_k)
+                for out, part, back in zip(parts, run(feats), scatter):
+                    if back and feats.neighbours is not None:
+                        # back to (t, P, P): each row's k' indices are distinct, the masked slots hold 0
+                        part = part.new_zeros((*feats.neighbours.shape[:-1], P)).scatter(-1, feats.neighbours,
+                                                                                         part)
+                    out.append(part)
+            joined = [p[0] if len(p) == 1 else torch.cat(p) if p else pos.new_zeros((0, P, P)) for p in parts]
+            if single:
+                joined = [j[0] for j in joined]
+            return joined[0], joined[1]
 
 
 def load_scorer(path: str | os.PathLike, expected_spec: FeatureSpec | None = None,

@@ -124,6 +124,10 @@ def stage2_settings(cfg: DictConfig) -> Stage2Settings:
     except ValueError as error:
         raise ConfigError(str(error)) from None
     if name == "social_lstm":
+        if kind == "distance" and (model.fusion == "crowd" or model.finetune_scorer):
+            raise ConfigError(f"scorer.kind=distance has no network: predictor.fusion=crowd and "
+                              f"predictor.finetune_scorer=true need scorer.kind=trained or random "
+                              f"(got fusion={model.fusion!r}, finetune_scorer={model.finetune_scorer})")
         if model.uses_attention and kind == "trained":
             scorer_path = Path(cfg.scorer.path) if cfg.scorer.path else DEFAULT_SCORER
             if not scorer_path.is_file():

@@ -43,6 +43,10 @@ COMPARISONS = [
      ("embed", "random+nearest5")),
     ("real_crowds nearest-5 - embed nearest-5", ("embed", "real_crowds+nearest5"), ("embed", "default+nearest5")),
     ("real_crowds nearest-5 - none", ("embed", "real_crowds+nearest5"), ("none", "default")),
+    # issue 22's crowd embedding (fusion=crowd: SARL's sum_j w_ij h_ij in the LSTM input; conf/study/social_crowd*.yaml)
+    ("crowd nearest-5 - none", ("crowd", "default+nearest5"), ("none", "default")),
+    ("crowd nearest-5 - embed nearest-5", ("crowd", "default+nearest5"), ("embed", "default+nearest5")),
+    ("crowd nearest-5 - random scorer nearest-5", ("crowd", "default+nearest5"), ("crowd", "random+nearest5")),
 ]
 METRICS = ("ade", "fde", "ade_interacting", "col_pred")  # the paired differences
 DEFAULT_GRID_SIDE = 4.0  # metres: conf/predictor/social_lstm.yaml's neighborhood_size (a run's tag names another)
@@ -66,7 +70,8 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     """What a run adds to its recipe's model and training (issue 22's mechanisms), from its recorded config:
     ``motion`` (``predictor.social_motion``), ``collision <w>`` (``train.collision_weight``), ``grid <s> m``
     (``predictor.neighborhood_size`` other than the default), ``nce <w>`` (``train.contrast_weight``), ``scale <s>``
-    (``train.scale_augment``), ``mean pool`` (``predictor.pooling=mean``); [] for none of them."""
+    (``train.scale_augment``), ``mean pool`` (``predictor.pooling=mean``), ``finetuned`` (``predictor.finetune_scorer``:
+    the scorer trained end to end from the weights its ``scorer`` names); [] for none of them."""
     config = record.get("config") or {}
     predictor = config.get("predictor") or {}
     tags = ["motion"] if predictor.get("social_motion") else []
@@ -78,6 +83,7 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     scale = float(train.get("scale_augment") or 1.0)
     tags += [f"scale {scale:g}"] if scale > 1 else []
     tags += ["mean pool"] if predictor.get("pooling") == "mean" else []
+    tags += ["finetuned"] if predictor.get("finetune_scorer") else []
     side = predictor.get("neighborhood_size")
     return tags + ([f"grid {float(side):g} m"] if side is not None and float(side) != DEFAULT_GRID_SIDE else [])
 

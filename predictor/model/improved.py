@@ -38,6 +38,7 @@ import torch
 from torch import Tensor
 
 from attention_rl.features import Features, FeatureSpec, frame_axes, last_headings, next_headings
+from attention_rl.scorer import FrozenScorer
 from predictor.model.collision import collision_hinge
 from predictor.model.contrast import social_nce_loss
 from predictor.model.modes import Encoding
@@ -229,6 +230,11 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
     use_att = cfg.uses_attention
     if use_att and scorer is None:
         raise ValueError(f"predictor.fusion={cfg.fusion!r} needs a scorer for the rollout")
+    if use_att and model.scorer_net is not None:  # finetune_scorer: the model's own copy, with gradient
+        scorer = FrozenScorer(model.scorer_net, source=scorer.source, trainable=True).restrict(scorer.nearest_k)
+    crowd = cfg.fusion == "crowd"
+    # the scorer sees detached positions: with finetune_scorer its weights get gradient, its inputs never do
+    scorer_grad = scorer is not None and getattr(scorer, "trainable", False) and torch.is_grad_enabled()
     dtype = model.output.weight.dtype
     dev = model.output.weight.device
     obs = positions[:, :obs_len].detach().to(device=dev, dtype=dtype)
@@ -265,11 +271,17 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
     feats: list[Features] = []
     E = pairs.n_pairs
     scorer_heading = None
+    crowd_steps: list[Tensor] = []
     if use_att:
-        with torch.no_grad():
+        with torch.set_grad_enabled(scorer_grad):
             fr = scene_frames(x.float(), pairs_k, dt, scorer.spec.speed_eps,
                               initial_headings=to_padded(init.float(), pairs_k))
-            att_steps.extend(scorer_weights(scorer, fr, pairs_k).to(dtype).unbind(0))
+            if crowd:
+                w_obs, c_obs = scorer_weights(scorer, fr, pairs_k, crowd=True)
+                crowd_steps.extend(c_obs.to(dtype).unbind(0))
+            else:
+                w_obs = scorer_weights(scorer, fr, pairs_k)
+            att_steps.extend(w_obs.to(dtype).unbind(0))
             vel_steps.append(fr.velocities[:W])
             head_steps.append(fr.headings[:W])
             if inspect:
@@ -281,7 +293,7 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
     out = None
     for t in range(1, obs_len):
         out, state = _step(model, disp[:, t], x[:, t], frames_obs[t], state, pairs_k,
-                           att_steps[t] if use_att else None)
+                           (crowd_steps if crowd else att_steps)[t] if use_att else None)
     assert out is not None
     encoding = Encoding(hidden=state[0][:N], to_world=(Q @ frames_obs[-1])[:N], last=x_w[:N, -1],
                         step=torch.where(still[:N, None], torch.zeros_like(x_w[:N, -1]), x_w[:N, -1] - x_w[:N, -2]),
@@ -327,13 +339,19 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
         cur_frames = _frames(model, v_c, cur_heading)
         att = None
         if use_att:
-            with torch.no_grad():
+            with torch.set_grad_enabled(scorer_grad):
                 # the scorer's view of this frame from the model's own kinematics: position, velocity
                 # (x^t - x^(t-1)) / dt and the heading forward-filled by the scorer's speed threshold
-                scorer_heading = next_headings(v_c, scorer_heading, scorer.spec.speed_eps)
+                scorer_heading = next_headings(v_c.detach(), scorer_heading, scorer.spec.speed_eps)
                 fr = row_frame(pairs_k, present, new_c, v_c, scorer_heading)
-                att = scorer_weights(scorer, fr, pairs_k)[0].to(dtype)
-                att_steps.append(att)
+                if crowd:
+                    w_new, c_new = scorer_weights(scorer, fr, pairs_k, crowd=True)
+                    att = c_new[0].to(dtype)
+                    crowd_steps.append(att)
+                    att_steps.append(w_new[0].to(dtype))
+                else:
+                    att = scorer_weights(scorer, fr, pairs_k)[0].to(dtype)
+                    att_steps.append(att)
                 vel_steps.append(fr.velocities[:W])
                 head_steps.append(fr.headings[:W])
                 if inspect:

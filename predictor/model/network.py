@@ -42,7 +42,7 @@ from torch import Tensor, nn
 from attention_rl.features import Features
 from predictor.model.contrast import ContrastHeads
 
-FUSIONS = ("embed", "weighted", "none")
+FUSIONS = ("embed", "weighted", "crowd", "none")
 FRAMES = ("world", "local")
 SAMPLINGS = ("step", "trajectory")
 STILL_RULES = ("stay", "cv")
@@ -69,7 +69,7 @@ class PlainDict:
 class ModelConfig(PlainDict):
     """Paper's sizes as defaults; the schema of conf/predictor/social_lstm.yaml (pipelines.schema)."""
 
-    fusion: str = "embed"  # embed | weighted | none
+    fusion: str = "embed"  # embed | weighted | crowd (the scorer's pooled crowd embedding, needs frame=local) | none
     embedding_dim: int = 64  # position / social / attention embeddings
     hidden_dim: int = 128  # LSTM state
     grid_size: int = 4  # cells per side of the social grid
@@ -97,13 +97,16 @@ class ModelConfig(PlainDict):
     #                        train.contrast_weight (training only: no prediction reads them)
     mode_scale: bool = False  # the head also reads the log observed speed and scales its residuals by a learned
     #                           factor per trajectory (predictor.model.modes: how a standing walker's collapse)
+    crowd_dim: int = 50  # fusion=crowd: the width of the scorer's crowd embedding sum_j w_ij h_ij (its mlp2's last)
+    finetune_scorer: bool = False  # the model owns a copy of the scorer and trains it end to end (frame=local,
+    #                                fusion embed | weighted | crowd); its checkpoint carries the tuned weights
 
     def __post_init__(self) -> None:
         if self.fusion not in FUSIONS:
             raise ValueError(f"predictor.fusion must be one of {FUSIONS}, got {self.fusion!r}")
         if self.frame not in FRAMES:
             raise ValueError(f"predictor.frame must be one of {FRAMES}, got {self.frame!r}")
-        for name in ("cv_residual", "reflect_average", "mode_scale", "social_motion"):
+        for name in ("cv_residual", "reflect_average", "mode_scale", "social_motion", "finetune_scorer"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"predictor.{name} must be true or false, got {getattr(self, name)!r}")
         if isinstance(self.still_speed, bool) or not isinstance(self.still_speed, (int, float)) \
@@ -131,6 +134,14 @@ class ModelConfig(PlainDict):
         if self.modes == 1 or (self.modes and self.frame != "local"):
             raise ValueError(f"predictor.modes must be 0 or >= 2 and needs predictor.frame=local (the `improved` "
                              f"recipe), got modes={self.modes}, frame={self.frame!r}")
+        if isinstance(self.crowd_dim, bool) or not isinstance(self.crowd_dim, (int, np.integer)) or self.crowd_dim < 1:
+            raise ValueError(f"predictor.crowd_dim must be an integer >= 1, got {self.crowd_dim!r}")
+        if self.fusion == "crowd" and self.frame != "local":
+            raise ValueError("predictor.fusion=crowd needs predictor.frame=local (the `improved` recipe's rollout "
+                             "computes the crowd embedding at every step)")
+        if self.finetune_scorer and (self.frame != "local" or self.fusion == "none"):
+            raise ValueError(f"predictor.finetune_scorer=true needs predictor.frame=local (the `improved` recipe) "
+                             f"and a fusion that reads the scorer, got frame={self.frame!r}, fusion={self.fusion!r}")
         if self.social_motion and self.frame != "local":
             raise ValueError("predictor.social_motion=true needs predictor.frame=local (the `improved` recipe)")
         if self.reflect_average and self.frame != "local":
@@ -351,6 +362,9 @@ class SocialLSTM(nn.Module):
             self.attention_input = nn.Linear(1, E)
             self.attention_embedding = nn.Linear(G2 * E, E)
             n_parts = 3
+        if config.fusion == "crowd":  # the scorer's crowd embedding of each target -> E
+            self.crowd_embedding = nn.Linear(config.crowd_dim, E)
+            n_parts = 3
         if config.social_motion:  # (offset x, y, relative displacement x, y) of each neighbour -> E, pooled
             self.motion_input = nn.Linear(4, E)
             self.motion_embedding = nn.Linear(G2 * E, E)
@@ -366,6 +380,19 @@ class SocialLSTM(nn.Module):
         self.contrast = ContrastHeads(H, config.contrast_dim) if config.contrast_dim else None
         self.modes = (ModeHead(H, config.modes, config.mode_steps, config.mode_hidden, config.mode_scale)
                       if config.modes else None)
+        self.scorer_net: nn.Module | None = None  # finetune_scorer: the scorer this model trains (attach_scorer)
+
+    def attach_scorer(self, scorer_net: nn.Module) -> None:
+        """Own ``scorer_net`` (an ``attention_rl.networks.AttentionScorer``) and train it with the rest
+        (``finetune_scorer``): its weights join this model's parameters and state dict."""
+        if not self.config.finetune_scorer:
+            raise ValueError("attach_scorer needs predictor.finetune_scorer=true")
+        if self.config.fusion == "crowd" and int(scorer_net.output_dim) != self.config.crowd_dim:
+            raise ValueError(f"predictor.crowd_dim={self.config.crowd_dim} but the scorer's crowd embedding has "
+                             f"{scorer_net.output_dim} values")
+        for p in scorer_net.parameters():
+            p.requires_grad_(True)
+        self.scorer_net = scorer_net.to(self.output.weight.device).train(self.training)
 
     def attach_modes(self, k: int, pred_len: int, width: int, scale: bool = False) -> None:
         """Give this model a fresh K-hypothesis head (``predictor.training.modes`` fits it on the frozen
@@ -395,7 +422,8 @@ class SocialLSTM(nn.Module):
         motion: Tensor | None = None,
     ) -> tuple[Tensor, tuple[Tensor, Tensor]]:
         """One frame: displacement (N, 2) into this frame, positions (N, 2) at this frame,
-        attention (E,) weights a_ij of this frame (required unless fusion is 'none'),
+        attention (E,) weights a_ij of this frame (required unless fusion is 'none'; with fusion=crowd, each
+        target's crowd embedding (N, crowd_dim) instead),
         cells = precomputed :func:`grid_cells` of ``positions``, motion (E, 4) each pair's offset and relative
         displacement in the target's frame (required with ``social_motion``). Returns raw output (N, 5), new state.
         """
@@ -422,6 +450,11 @@ class SocialLSTM(nn.Module):
         if cfg.fusion == "embed":
             a = torch.relu(self.attention_input(attention.index_select(0, sel).unsqueeze(-1)))  # type: ignore[union-attr]
             parts.append(self.dropout(torch.relu(self.attention_embedding(pool(a, idx, N, cfg)))))
+        if cfg.fusion == "crowd":
+            if attention.shape != (N, cfg.crowd_dim):  # type: ignore[union-attr]
+                raise ValueError(f"predictor.fusion=crowd needs a crowd embedding of shape {(N, cfg.crowd_dim)}, "
+                                 f"got {tuple(attention.shape)}")  # type: ignore[union-attr]
+            parts.append(self.dropout(torch.relu(self.crowd_embedding(attention))))
         if cfg.social_motion:
             m = torch.relu(self.motion_input(motion.index_select(0, sel)))  # type: ignore[union-attr]
             parts.append(self.dropout(torch.relu(self.motion_embedding(pool(m, idx, N, cfg)))))

@@ -67,16 +67,25 @@ def row_frame(pairs: PairIndex, present: Tensor, positions: Tensor, velocities: 
                        present[:, None])
 
 
-def scorer_weights(scorer: Any, frames: SceneFrames, pairs: PairIndex, frame_ids: slice | None = None) -> Tensor:
-    """Scorer weights of the pairs, (T', E), for frames ``frame_ids`` of ``frames`` (default all)."""
+def scorer_weights(scorer: Any, frames: SceneFrames, pairs: PairIndex, frame_ids: slice | None = None,
+                   crowd: bool = False) -> Tensor | tuple[Tensor, Tensor]:
+    """Scorer weights of the pairs, (T', E), for frames ``frame_ids`` of ``frames`` (default all); with ``crowd``
+    also each row's crowd embedding (T', N, d2) (``FrozenScorer.crowd``)."""
     sl = frame_ids if frame_ids is not None else slice(None)
     pos, vel, head, pres = (x[:, sl] for x in (frames.positions, frames.velocities, frames.headings,
                                                frames.present))
     W, T, P = pres.shape
-    w = scorer.attention(pos.reshape(W * T, P, 2), vel.reshape(W * T, P, 2), pres.reshape(W * T, P),
-                         headings=head.reshape(W * T, P))
+    args = (pos.reshape(W * T, P, 2), vel.reshape(W * T, P, 2), pres.reshape(W * T, P))
+    if crowd:
+        w, c = scorer.crowd(*args, headings=head.reshape(W * T, P))
+    else:
+        w = scorer.attention(*args, headings=head.reshape(W * T, P))
     w = w.to(pos.device).view(W, T, P * P).transpose(0, 1).reshape(T, W * P * P)
-    return w.index_select(1, pairs.pair_slot)
+    w = w.index_select(1, pairs.pair_slot)
+    if not crowd:
+        return w
+    c = c.to(pos.device).view(W, T, P, -1).transpose(0, 1).reshape(T, W * P, -1)
+    return w, c.index_select(1, pairs.slot)
 
 
 def scorer_features(scorer: Any, frames: SceneFrames) -> Features:

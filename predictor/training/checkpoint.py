@@ -7,10 +7,13 @@
 
 from __future__ import annotations
 
+import copy
 import os
 from typing import Any
 
 from attention_rl.artifacts import check_header, checked_torch_load
+from attention_rl.features import FeatureSpec
+from attention_rl.networks import AttentionScorer
 from predictor.model.network import ModelConfig, SocialLSTM
 
 CHECKPOINT_VERSION = 1
@@ -37,6 +40,24 @@ def build_model(model_cfg: ModelConfig, device: str = "cpu") -> SocialLSTM:
     return SocialLSTM(model_cfg).to(device)
 
 
+def attach_scorer_copy(model: SocialLSTM, scorer: Any) -> None:
+    """``predictor.finetune_scorer``: give the model its own trainable copy of the scorer's network (stage 1's
+    weights for scorer.kind=trained, seeded random ones for kind=random); the scorer given stays frozen."""
+    net = getattr(scorer, "scorer", None)
+    if not isinstance(net, AttentionScorer):
+        raise ValueError(f"predictor.finetune_scorer=true needs a scorer network to train (scorer.kind=trained or "
+                         f"random), got {type(scorer).__name__}")
+    model.attach_scorer(copy.deepcopy(net))
+
+
+def scorer_network_entry(model: SocialLSTM) -> dict[str, Any]:
+    """What a checkpoint needs to rebuild a fine-tuned scorer before loading its weights ({} without one)."""
+    net = model.scorer_net
+    if net is None:
+        return {}
+    return {"scorer_network": {"feature_spec": net.spec.to_dict(), "network": net.sizes()}}
+
+
 def load_checkpoint(path: str | os.PathLike, device: str = "cpu") -> tuple[SocialLSTM, dict[str, Any]]:
     """A model from a checkpoint file (weights_only) and the raw checkpoint dict; any problem raises
     :class:`CheckpointError` naming the file and what is wrong."""
@@ -47,7 +68,16 @@ def load_checkpoint(path: str | os.PathLike, device: str = "cpu") -> tuple[Socia
     except (TypeError, ValueError) as exc:
         raise CheckpointError(f"{path}: bad model_config: {exc}") from exc
     try:
+        if model.config.finetune_scorer:  # the fine-tuned scorer: its network first, then all weights at once
+            entry = ckpt.get("scorer_network")
+            if not isinstance(entry, dict):
+                raise CheckpointError(f"{path}: finetune_scorer=true but no scorer_network entry")
+            net = entry["network"]
+            model.attach_scorer(AttentionScorer(FeatureSpec.from_dict(dict(entry["feature_spec"])),
+                                                net["mlp1_dims"], net["mlp2_dims"], net["attention_dims"]).to(device))
         model.load_state_dict(ckpt["model"])
-    except (RuntimeError, TypeError, KeyError) as exc:
+    except (RuntimeError, TypeError, KeyError, ValueError) as exc:
+        if isinstance(exc, CheckpointError):
+            raise
         raise CheckpointError(f"{path}: the model weights do not fit its model_config: {exc}") from exc
     return model, ckpt

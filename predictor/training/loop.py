@@ -40,7 +40,13 @@ from predictor.model.network import ModelConfig
 from predictor.model.paper import sequence_nll, teacher_forced_loss
 from predictor.model.rollout import predict
 from predictor.training.attention_cache import scorer_fingerprint, window_attention
-from predictor.training.checkpoint import CHECKPOINT_VERSION, build_model, load_checkpoint
+from predictor.training.checkpoint import (
+    CHECKPOINT_VERSION,
+    attach_scorer_copy,
+    build_model,
+    load_checkpoint,
+    scorer_network_entry,
+)
 from predictor.training.config import TrainConfig
 
 log = logging.getLogger(__name__)
@@ -163,6 +169,8 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                          "or predictor.cv_residual=true (see conf/recipe/improved.yaml)")
     seed_everything(train_cfg.seed)
     model = build_model(model_cfg, device)
+    if model_cfg.finetune_scorer:  # before the optimizer: the scorer's weights are the model's now
+        attach_scorer_copy(model, scorer)
     if train_cfg.optimizer == "adamw":
         opt = torch.optim.AdamW(model.parameters(), lr=train_cfg.lr, weight_decay=train_cfg.weight_decay)
     else:
@@ -206,7 +214,8 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                 "train_config": train_cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
                 "scheduler": sched.state_dict(), "epoch": epoch, "history": history, "rng": rng_state(),
                 "best_val_ade": best_ade, "scorer_fingerprint": fingerprint,
-                "scorer_source": getattr(scorer, "source", None) if fingerprint is not None else None}
+                "scorer_source": getattr(scorer, "source", None) if fingerprint is not None else None,
+                **scorer_network_entry(model)}
 
     F = train_cfg.loss_from_frame
     for epoch in range(start_epoch, train_cfg.epochs):
