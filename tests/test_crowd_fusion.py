@@ -60,13 +60,20 @@ def test_nearest_k_pools_only_the_k_nearest():
     assert torch.allclose(scorer.crowd(far, vel, present)[1][0, 0], crowd[0, 0], atol=1e-6)
 
 
-def test_crowd_fusion_reads_the_neighbours_and_never_the_future():
+@pytest.mark.parametrize("finetune", [False, True])
+def test_crowd_fusion_reads_the_neighbours_and_never_the_future(finetune):
     torch.manual_seed(0)
-    model = SocialLSTM(ModelConfig(**CROWD)).double().eval()
+    model = SocialLSTM(ModelConfig(**CROWD, finetune_scorer=finetune))
+    scorer = random_scorer(0).restrict(5)
+    if finetune:
+        attach_scorer_copy(model, scorer)
+        with torch.no_grad():
+            for p in model.scorer_net.parameters():
+                p.add_(0.05 * torch.randn_like(p))  # as if tuned
+    model.eval()
     with torch.no_grad():
         model.output.weight.normal_(0, 0.1)  # a residual that is not zero, so the input shows in the output
-    scorer = random_scorer(0).restrict(5)
-    pos = scene().double()
+    pos = scene()
     pairs = PairIndex.from_sizes([5])
     with torch.no_grad():
         base = local_rollout(model, pos, pairs, scorer).predictions
@@ -74,7 +81,7 @@ def test_crowd_fusion_reads_the_neighbours_and_never_the_future():
         corrupted[:, 8:] = 1e3 * torch.randn_like(corrupted[:, 8:])  # every future frame
         assert torch.equal(local_rollout(model, corrupted, pairs, scorer).predictions, base)
         moved = pos.clone()
-        moved[4, :8] += torch.tensor([0.0, 0.3], dtype=torch.float64)  # one neighbour's observed track
+        moved[4, :8] += torch.tensor([0.0, 0.3])  # one neighbour's observed track
         assert not torch.allclose(local_rollout(model, moved, pairs, scorer).predictions[0], base[0])
 
 

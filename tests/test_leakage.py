@@ -32,6 +32,11 @@ class SpyScorer:
                                 for x in (positions, velocities, present, radii, headings)))
         return self.inner.attention(positions, velocities, present, radii=radii, headings=headings, **kw)
 
+    def crowd(self, positions, velocities, present, radii=None, headings=None):
+        self.calls.append(tuple(None if x is None else torch.as_tensor(x).clone()
+                                for x in (positions, velocities, present, radii, headings)))
+        return self.inner.crowd(positions, velocities, present, radii=radii, headings=headings)
+
 
 def _corruptions(positions: np.ndarray) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(0)
@@ -61,6 +66,8 @@ def windows():
     return synthetic_windows([3, 6, 2, 5], seed=11, area=4.0)
 
 
+# every fusion with each recipe that has it (fusion=crowd: the improved rollout only)
+RECIPE_FUSIONS = [(f, r) for r in ("paper", "improved") for f in FUSIONS if not (f == "crowd" and r == "paper")]
 IMPROVED = dict(frame="local", cv_residual=True, reflect_average=True, still_speed=0.05, sampling="trajectory")
 
 
@@ -75,8 +82,7 @@ def _model(fusion, recipe="paper"):
     return model
 
 
-@pytest.mark.parametrize("recipe", ["paper", "improved"])
-@pytest.mark.parametrize("fusion", FUSIONS)
+@pytest.mark.parametrize(("fusion", "recipe"), RECIPE_FUSIONS)
 def test_rollout_ignores_future_frames(fusion, recipe, windows):
     model = _model(fusion, recipe)
     use = fusion != "none"
@@ -132,8 +138,7 @@ def test_rollout_with_nearest_k_attention_ignores_future_frames(recipe, windows)
     assert per_target.max() == 2  # the limit acts: at most 2 weights per target (windows hold up to 6)
 
 
-@pytest.mark.parametrize("recipe", ["paper", "improved"])
-@pytest.mark.parametrize("fusion", FUSIONS)
+@pytest.mark.parametrize(("fusion", "recipe"), RECIPE_FUSIONS)
 def test_sampled_rollouts_ignore_future_frames(fusion, recipe, windows):
     model = _model(fusion, recipe)
     scorer = random_scorer(7) if fusion != "none" else None

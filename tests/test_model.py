@@ -25,6 +25,8 @@ from predictor.model.paper import sequence_nll
 from predictor.model.rollout import rollout
 from predictor.training.attention_cache import window_attention
 
+WORLD_FUSIONS = [f for f in FUSIONS if f != "crowd"]  # the paper's world-frame model (fusion=crowd needs frame=local)
+
 
 @pytest.fixture(scope="module")
 def scorer():
@@ -121,7 +123,7 @@ def test_pooling_inside_model_uses_neighbour_hidden_embedding():
     assert torch.allclose(captured["x"], grid.view(2, -1))
 
 
-@pytest.mark.parametrize("fusion", FUSIONS)
+@pytest.mark.parametrize("fusion", WORLD_FUSIONS)
 def test_windows_do_not_interact(fusion, scorer):
     """A window's outputs do not change when another window (at the same place) joins the batch."""
     b = synthetic_windows([4, 3], seed=5)
@@ -196,7 +198,7 @@ def test_sequence_nll_covers_requested_frames(windows):
         sequence_nll(model, raw, b.positions, 0)
 
 
-@pytest.mark.parametrize("fusion", FUSIONS)
+@pytest.mark.parametrize("fusion", WORLD_FUSIONS)
 def test_rollout_observed_phase_matches_teacher_forcing(fusion, scorer, windows, attention):
     """Observed steps of the rollout = teacher forcing: same scorer weights, same first prediction."""
     model = _model(fusion)
