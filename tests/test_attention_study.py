@@ -39,7 +39,10 @@ CELLS = {"improved_none": ("improved", "none", "trained"), "improved_embed": ("i
          "social_none": ("improved", "none", "trained"), "social_embed": ("improved", "embed", "trained"),
          "social_random": ("improved", "embed", "random"), "social_embed_scale": ("improved", "embed", "trained"),
          "social_embed_nce": ("improved", "embed", "trained"), "social_embed_grid8": ("improved", "embed", "trained"),
-         "social_embed_meanpool": ("improved", "embed", "trained"), "social_none_nce": ("improved", "none", "trained")}
+         "social_embed_meanpool": ("improved", "embed", "trained"), "social_none_nce": ("improved", "none", "trained"),
+         "social_crowd": ("improved", "crowd", "trained"), "social_crowd_random": ("improved", "crowd", "random"),
+         "social_crowd_tuned": ("improved", "crowd", "trained"),
+         "social_crowd_random_tuned": ("improved", "crowd", "random")}
 
 
 # ---------------------------------------------------------------- distance scorer
@@ -272,6 +275,30 @@ def test_each_mechanism_is_paired_with_the_variant_without_it() -> None:
     names = set(diffs.reset_index()[["variant", "comparison"]].itertuples(index=False, name=None))
     assert ("motion + collision 1", "+ scale 1.5") not in names  # two mechanisms apart: not a one-step pair
     assert not (diffs.reset_index()["fusion"] == "none").any()  # `none` has one variant here: nothing to pair
+
+
+def test_a_comparison_across_one_added_tag_pairs_the_tuned_crowd_with_the_frozen_recipe() -> None:
+    """``crowd finetuned - embed nearest-5``: the treatment is the control's variant plus ``finetuned``, paired by fold
+    and seed with the control's own variant (frozen embed); the frozen crowd runs are not its treatment."""
+    mech = {"config": {"predictor": {"social_motion": True}, "train": {"collision_weight": 1.0}}}
+    tuned = {"config": {"predictor": {"social_motion": True, "finetune_scorer": True},
+                        "train": {"collision_weight": 1.0}}}
+    records = []
+    for k, fold in enumerate(FOLDS):
+        base = 0.4 + 0.1 * k
+        records += [_record("improved", fold, "embed", "default+nearest5", 0, base) | mech,
+                    _record("improved", fold, "crowd", "default+nearest5", 0, base * 0.5) | mech,
+                    _record("improved", fold, "crowd", "default+nearest5", 0, base * 0.96) | tuned,
+                    _record("improved", fold, "none", "default", 0, base * 1.01) | mech]
+    rows = study_rows(records)
+    assert "motion + collision 1 + finetuned" in set(rows.variant)
+    diffs = paired_differences(rows).set_index(["variant", "comparison", "scope"])
+    got = diffs.loc[("motion + collision 1", "crowd finetuned - embed nearest-5", "all")]
+    assert got.n_pairs == 5 and got.d_ade_pct == pytest.approx(-4.0)
+    assert diffs.loc[("motion + collision 1", "crowd finetuned - none", "AVG")].d_ade_pct == pytest.approx(
+        100 * (0.96 / 1.01 - 1))
+    assert diffs.loc[("motion + collision 1", "crowd nearest-5 - embed nearest-5", "all")].d_ade_pct == \
+        pytest.approx(-50.0)  # the frozen crowd runs: their own comparison
 
 
 def test_duplicate_runs_of_one_cell_are_refused() -> None:

@@ -47,6 +47,10 @@ COMPARISONS = [
     ("crowd nearest-5 - none", ("crowd", "default+nearest5"), ("none", "default")),
     ("crowd nearest-5 - embed nearest-5", ("crowd", "default+nearest5"), ("embed", "default+nearest5")),
     ("crowd nearest-5 - random scorer nearest-5", ("crowd", "default+nearest5"), ("crowd", "random+nearest5")),
+    # the crowd embedding with the scorer fine-tuned end to end (a third entry: a tag the treatment's variant adds
+    # to the control's, here predictor.finetune_scorer) against the recipe's fusions with the frozen scorer
+    ("crowd finetuned - embed nearest-5", ("crowd", "default+nearest5", "finetuned"), ("embed", "default+nearest5")),
+    ("crowd finetuned - none", ("crowd", "default+nearest5", "finetuned"), ("none", "default")),
 ]
 METRICS = ("ade", "fde", "ade_interacting", "col_pred")  # the paired differences
 DEFAULT_GRID_SIDE = 4.0  # metres: conf/predictor/social_lstm.yaml's neighborhood_size (a run's tag names another)
@@ -183,8 +187,13 @@ def paired_differences(rows: pd.DataFrame) -> pd.DataFrame:
     control with their 95 % paired t intervals and p-values (NaN where a pair lacks the figure)."""
     records = []
     for (recipe, variant), group in rows.groupby(["recipe", "variant"], sort=True):
-        for name, (t_fusion, t_scorer), (c_fusion, c_scorer) in COMPARISONS:
-            records += _scoped_records(_variant(group, t_fusion, t_scorer), _variant(group, c_fusion, c_scorer),
+        for name, (t_fusion, t_scorer, *added), (c_fusion, c_scorer) in COMPARISONS:
+            treated = group
+            if added:  # the treatment is the variant with one more tag
+                tags = [] if variant == "base" else variant.split(" + ")
+                label = " + ".join(tags + added)
+                treated = rows[(rows["recipe"] == recipe) & (rows["variant"] == label)]
+            records += _scoped_records(_variant(treated, t_fusion, t_scorer), _variant(group, c_fusion, c_scorer),
                                        {"recipe": recipe, "variant": variant, "comparison": name})
     return pd.DataFrame(records)
 
