@@ -7,7 +7,10 @@ step or segment midpoint; the ground truth does so for under 1 % of ETH/UCY's wa
 8 %. This term is the same geometry made a hinge: for each pair of one window, at each dense point of the
 predicted paths (:func:`dense_path`, the metric's subdivision), ``relu(distance - |p_i - p_j|)``. Pairs whose
 *true* futures come that close too (people annotated shoulder to shoulder) are left out: the loss must not
-push apart what the data puts together.
+push apart what the data puts together. With a ``margin`` above ``distance`` the hinge acts farther out,
+``relu(min(margin, true gap) - |p_i - p_j|)``: a prediction that keeps only 0.2 m off another one collides
+after a few centimetres of error, so the term asks for clearance, but never for more than the pair's true futures
+keep (a group walking 0.3 m apart is pushed to 0.3 m, not to the margin).
 """
 
 from __future__ import annotations
@@ -33,12 +36,15 @@ def dense_path(paths: Tensor, inter_parts: int = COLLISION_INTER_PARTS) -> Tenso
 
 
 def collision_hinge(predictions: Tensor, truth: Tensor, pairs: PairIndex, distance: float,
-                    inter_parts: int = COLLISION_INTER_PARTS) -> Tensor:
-    """Mean over pedestrians of the summed hinge ``relu(distance - |p_i - p_j|)`` (metres) over the dense points
-    of each unordered pair (i, j) of a window whose true futures stay farther apart than ``distance``.
+                    inter_parts: int = COLLISION_INTER_PARTS, margin: float | None = None) -> Tensor:
+    """Mean over pedestrians of the summed hinge ``relu(target - |p_i - p_j|)`` (metres) over the dense points
+    of each unordered pair (i, j) of a window whose true futures stay farther apart than ``distance``; ``target``
+    is ``distance``, or with a ``margin`` the smaller of the margin and the pair's closest true gap.
 
     predictions, truth: (N, pred_len, 2) world positions of the predicted frames; 0 for a batch without pairs.
     """
+    if margin is not None and margin < distance:
+        raise ValueError(f"collision margin {margin} m must be at least the collision distance {distance} m")
     keep = pairs.i < pairs.j  # each unordered pair once (PairIndex lists both orders)
     i, j = pairs.i[keep], pairs.j[keep]
     n = predictions.shape[0]
@@ -48,7 +54,8 @@ def collision_hinge(predictions: Tensor, truth: Tensor, pairs: PairIndex, distan
         true_dense = dense_path(truth.to(predictions.dtype), inter_parts)
         true_gap = torch.linalg.vector_norm(true_dense[i] - true_dense[j], dim=-1).amin(dim=1)
         apart = true_gap > distance
+        target = true_gap[apart].clamp(max=distance if margin is None else margin)[:, None]
     dense = dense_path(predictions, inter_parts)
     diff = dense[i[apart]] - dense[j[apart]]
     gap = torch.sqrt((diff ** 2).sum(-1) + _NORM_EPS)
-    return torch.relu(distance - gap).sum() / n
+    return torch.relu(target - gap).sum() / n

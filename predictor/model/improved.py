@@ -423,7 +423,8 @@ def draw_trajectories(predictions: Tensor, covariances: Tensor, n_samples: int,
 def rollout_loss(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer: Any, obs_len: int, pred_len: int,
                  dt: float, teacher_forcing: bool = False, nll_weight: float = 0.01, fde_weight: float = 0.0,
                  detach_mean_in_nll: bool = True, reflect_average: bool | None = None,
-                 collision_weight: float = 0.0, collision_distance: float = 0.2, contrast_weight: float = 0.0,
+                 collision_weight: float = 0.0, collision_distance: float = 0.2,
+                 collision_margin: float | None = None, contrast_weight: float = 0.0,
                  contrast_temperature: float = 0.1) -> tuple[Tensor, dict[str, float]]:
     """Training loss on the 12 predicted frames only (no loss on observed frames).
 
@@ -433,7 +434,8 @@ def rollout_loss(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer:
     (the NLL's 1/sigma^2 weighting chased 2 cm errors in the paper recipe). Teacher-forced: the NLL alone.
     ``collision_weight`` adds :func:`predictor.model.collision.collision_hinge` of the free-running rollout: every
     pedestrian of a window is predicted together, so a pair the model walks into each other (closer than
-    ``collision_distance``) is penalised. ``contrast_weight`` adds the Social-NCE term
+    ``collision_distance``, or within ``collision_margin`` of each other when their true futures keep that far
+    apart) is penalised. ``contrast_weight`` adds the Social-NCE term
     (:func:`predictor.model.contrast.social_nce_loss`) on the encoder state at the last observed frame.
     """
     truth = positions[:, obs_len:obs_len + pred_len].to(model.output.weight.dtype)
@@ -451,7 +453,7 @@ def rollout_loss(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer:
     loss = ade + fde_weight * fde + nll_weight * nll
     parts = {"ade": float(ade.detach()), "fde": float(fde.detach()), "nll": float(nll.detach())}
     if collision_weight > 0:
-        col = collision_hinge(r.predictions, truth, pairs, collision_distance)
+        col = collision_hinge(r.predictions, truth, pairs, collision_distance, margin=collision_margin)
         loss = loss + collision_weight * col
         parts["collision"] = float(col.detach())
     if contrast_weight > 0:

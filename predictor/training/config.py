@@ -48,6 +48,8 @@ class TrainConfig(PlainDict):
     fde_weight: float = 0.0  # rollout loss: weight of an extra FDE term
     collision_weight: float = 0.0  # rollout loss: weight of the collision hinge (predictor.model.collision)
     collision_distance: float = 0.2  # metres between two predicted centres below which the hinge acts (Col-I's)
+    collision_margin: float | None = None  # metres >= collision_distance: the hinge acts out to the smaller of it and
+    #                                        the pair's true gap (clearance, not contact); null = collision_distance
     augment: str = "none"  # none | reflect | rotate_reflect: random whole-scene transforms of training windows
     contrast_weight: float = 0.0  # rollout loss: weight of the Social-NCE term (predictor.model.contrast; needs
     #                               predictor.contrast_dim > 0)
@@ -80,6 +82,11 @@ class TrainConfig(PlainDict):
             raise ValueError("train.contrast_weight > 0 needs train.loss=rollout (the `improved` recipe's training)")
         if self.scale_augment > 1.0 and self.loss != "rollout":
             raise ValueError("train.scale_augment > 1 needs train.loss=rollout (the `improved` recipe's training)")
+        if self.collision_margin is not None and (
+                isinstance(self.collision_margin, bool) or not isinstance(self.collision_margin, (int, float))
+                or not self.collision_margin >= self.collision_distance):
+            raise ValueError(f"train.collision_margin must be null or a number >= train.collision_distance "
+                             f"({self.collision_distance}), got {self.collision_margin!r}")
         if self.collision_weight > 0 and self.loss != "rollout":
             raise ValueError("train.collision_weight > 0 needs train.loss=rollout (it penalises the free-running "
                              "rollout's own collisions)")

@@ -246,6 +246,7 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                                        reflect_average=None if train_cfg.mirror_in_training else False,
                                        collision_weight=train_cfg.collision_weight,
                                        collision_distance=train_cfg.collision_distance,
+                                       collision_margin=train_cfg.collision_margin,
                                        contrast_weight=train_cfg.contrast_weight,
                                        contrast_temperature=train_cfg.contrast_temperature)
             else:

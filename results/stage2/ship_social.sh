@@ -1,20 +1,24 @@
 #!/usr/bin/env bash
-# Issue 22, part 5: the shipped models of the recipe issue 22 left (`improved`: the neighbours' offset and relative
-# step in the social tensor, the collision hinge on the model's own rollout, attention on each target's 5 nearest)
-# with issue 23's 20-hypothesis head. Usage, from this checkout:
+# Issue 22, part 5: the shipped models of issue 22's best recipe (`improved`: the neighbours' offset and relative
+# step in the social tensor, the collision hinge on the model's own rollout, attention on each target's 5 nearest;
+# for the attention models the scorer's crowd embedding in the LSTM input, `predictor.fusion=crowd`, with the
+# scorer fine-tuned end to end from stage 1's RL weights, `predictor.finetune_scorer=true`) and issue 23's
+# 20-hypothesis head. Usage, from this checkout:
 #
 #   git worktree add --detach ../ship <commit> && bash results/stage2/ship_social.sh ../ship
 #
-# 1. The five folds: a head (modes.k=20, kde, scaled per walker: the recipe's) fitted on the frozen encoder of the
-#    attention study's seed-1 runs of social_embed and social_none (results/attention_study/runs/social_*/
-#    <fold>_seed1/checkpoints/best.pt: the deterministic figures are those runs', unchanged by the head). Seed 1
-#    because its checkpoints were kept; seed 0's were made on a machine that is gone (its figures are within 0.002 m
-#    of seed 1's on every fold mean, results/attention_study/report/).
+# 1. The five fold attention models (exported as <fold>_embed.pt: "embed" names the model with the scorer's
+#    attention in its input, "none" the one without): a head (modes.k=20, kde, scaled per walker: the recipe's)
+#    fitted on the frozen encoder of the attention study's seed-1 runs of social_crowd_tuned
+#    (results/attention_study/runs/social_crowd_tuned/<fold>_seed1/checkpoints/best.pt: the deterministic figures
+#    are those runs', unchanged by the head). Seed 1, as for the models shipped before: its checkpoints were kept.
 # 2. The all-scene model (data.fold=all: trained on the train parts of all eight recordings, its epoch and head
-#    chosen and it is scored on their val parts), trained from scratch, seed 0.
+#    chosen and it is scored on their val parts), trained from scratch with the same recipe, seed 0.
 # 3. Each exported to predictor/assets/ (pipelines.export_model: the best checkpoint without optimizer state).
+# The <fold>_none.pt models have no scorer, so neither the crowd embedding nor fine-tuning applies: they stay the
+# ones shipped before (the study's social_none seed-1 runs with the head, results/stage2/runs/<fold>_none_social/).
 #
-# Runs land in THIS checkout's results/stage2/runs/<fold>_<fusion>_social/; a finished run is skipped.
+# Runs land in THIS checkout's results/stage2/runs/<fold>_crowd_tuned_social/; a finished run is skipped.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/../.." && pwd)"
 work="$(cd "${1:?usage: ship_social.sh <worktree>}" && pwd)"
@@ -23,16 +27,14 @@ out="$here/results/stage2/runs"
 study="$here/results/attention_study/runs"
 cd "$work"
 export PYTHONPATH="$work" OMP_NUM_THREADS=1
-common=(train.num_threads=1 train.progress_bar=false eval.plots=false resume=true)
-"$py" -m pipelines.stage2_predict -m data.fold=eth,hotel,univ,zara1,zara2 predictor.fusion=embed,none seed=1 \
-  "modes.from_checkpoint=$study/social_\${predictor.fusion}/\${data.fold}_seed1/checkpoints/best.pt" \
+common=(train.num_threads=1 train.progress_bar=false eval.plots=false resume=true
+        predictor.fusion=crowd predictor.finetune_scorer=true scorer.kind=trained)
+"$py" -m pipelines.stage2_predict -m data.fold=eth,hotel,univ,zara1,zara2 seed=1 \
+  "modes.from_checkpoint=$study/social_crowd_tuned/\${data.fold}_seed1/checkpoints/best.pt" \
   "${common[@]}" hydra.launcher.n_jobs="${JOBS:-2}" "hydra.sweep.dir=$out" \
-  'hydra.sweep.subdir=${data.fold}_${predictor.fusion}_social'
-"$py" -m pipelines.stage2_predict data.fold=all predictor.fusion=embed seed=0 "${common[@]}" \
-  "hydra.run.dir=$out/all_embed_social"
+  'hydra.sweep.subdir=${data.fold}_crowd_tuned_social'
+"$py" -m pipelines.stage2_predict data.fold=all seed=0 "${common[@]}" "hydra.run.dir=$out/all_crowd_tuned_social"
 for fold in eth hotel univ zara1 zara2; do
-  for fusion in embed none; do
-    "$py" -m pipelines.export_model "$out/${fold}_${fusion}_social" "${fold}_${fusion}" --out "$here/predictor/assets"
-  done
+  "$py" -m pipelines.export_model "$out/${fold}_crowd_tuned_social" "${fold}_embed" --out "$here/predictor/assets"
 done
-"$py" -m pipelines.export_model "$out/all_embed_social" all_scenes --out "$here/predictor/assets"
+"$py" -m pipelines.export_model "$out/all_crowd_tuned_social" all_scenes --out "$here/predictor/assets"
