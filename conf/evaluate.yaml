@@ -10,6 +10,8 @@ scorer:
   path: null           # null = the shipped scorer (attention_rl/assets/scorer*.pt) the checkpoint was trained with
   check_fingerprint: true   # refuse a scorer whose weights differ from the checkpoint's record
 eval:
+  split: test          # data=eth_ucy: test (the fold's unseen scene) | val (its validation split, which chose the
+  #                      checkpoint: for choosing between models without looking at the test scene)
   n_samples: 20        # best-of-N sampled rollouts (second, labelled column)
   best_of: pedestrian  # pedestrian (each trajectory its best sample) | scene (one sample per window, Social GAN)
   sampled_cv:          # the sampled constant-velocity baseline (conf/stage2.yaml says how)

@@ -1,4 +1,4 @@
-"""Evaluate a trained stage 2 checkpoint on your own trajectory files (or an ETH/UCY fold's test split).
+"""Evaluate a trained stage 2 checkpoint on your own trajectory files (or an ETH/UCY fold's test or val split).
 
 ``python -m pipelines.evaluate checkpoint=PATH data=files data.dir=DIR [scorer.path=...]
 [data.delimiter=comma] [data.frame_step=12] [data.frame_dt=1/30 data.resample_dt=0.4] [data.homography=H.txt]``
@@ -39,6 +39,8 @@ from predictor.use.evaluate import checkpoint_record
 log = logging.getLogger("evaluate")
 
 DATA_KINDS = ("files", "eth_ucy")
+EVAL_SPLITS = ("test", "val")  # eval.split with data=eth_ucy: val scores the fold's validation split, the one that
+#                                chose the checkpoint, so a choice between models never looks at the test scene
 
 
 def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str]:
@@ -46,6 +48,11 @@ def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str]:
     kind = cfg.data.get("name")
     if kind not in DATA_KINDS:
         raise ConfigError(f"data.name must be one of {list(DATA_KINDS)}, got {kind!r}")
+    split = cfg.eval.get("split", "test")
+    if split not in EVAL_SPLITS:
+        raise ConfigError(f"eval.split must be one of {list(EVAL_SPLITS)}, got {split!r}")
+    if kind == "files" and split != "test":
+        raise ConfigError("eval.split=val needs data=eth_ucy (your own files have no validation split)")
     if kind == "files":
         files = build(FilesConfig, cfg.data, "data", ignore=("name",))
         try:
@@ -58,7 +65,7 @@ def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str]:
         data = dataclasses.replace(data, root=str(resolve_data_root(data.root)))
     except FileNotFoundError as error:
         raise ConfigError(f"data.root: {error}") from error
-    return load_split(data, "test"), data.fold, kind
+    return load_split(data, split), data.fold, kind
 
 
 def training_windows(cfg: DictConfig, fold: str) -> WindowSet:
@@ -103,6 +110,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         best_of=best_of, sampled_cv=spreads, categories=per_type.categorise(windows) if per_type else None,
         separation=separation) | {
         "data_dir": str(cfg.data.get("dir")) if kind == "files" else None,
+        "test_split": ("val" if kind == "eth_ucy" and (cfg.eval.get("split") == "val" or fold == ALL_SCENES)
+                       else "test"),
         "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
@@ -110,7 +119,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     write_json(run_dir / "metrics.json", record)
     base = record["baselines"]
     log.info("%s on %s (%d windows, %d trajectories): ADE %.3f m, FDE %.3f m (constant velocity %.3f / %.3f, "
-             "linear %.3f / %.3f); written to %s", checkpoint_path, fold, record["n_windows"],
+             "linear %.3f / %.3f); written to %s", checkpoint_path,
+             fold if record["test_split"] == "test" else f"{fold} (val split)", record["n_windows"],
              record["n_trajectories"], record["ade"], record["fde"], base["constant_velocity"]["ade"],
              base["constant_velocity"]["fde"], base["linear"]["ade"], base["linear"]["fde"], run_dir / "metrics.json")
     return record

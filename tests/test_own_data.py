@@ -139,6 +139,29 @@ def test_evaluate_needs_the_checkpoints_scorer(tmp_path, models):
     assert record["fusion"] == "none" and record["scorer"] is None and record["ade_best_of_20"] is None
 
 
+def test_evaluate_scores_a_folds_val_split_on_request_and_labels_it(tmp_path, models):
+    """eval.split=val (data=eth_ucy): the fold's validation windows, which chose the checkpoint, so models can be
+    compared without the test scene; the record says which split it scored. A bad split, or val on your own files
+    (they have none), is a ConfigError naming the key."""
+    from pipelines.config import ConfigError
+    from predictor.data.eth_ucy import DataConfig, load_split, resolve_data_root
+
+    base = [f"checkpoint={models['none']}", "data=eth_ucy", "data.fold=hotel", "eval.n_samples=2",
+            "eval.per_type=false", "eval.sampled_cv.heading_std_deg=5", "eval.sampled_cv.speed_log_std=0.1",
+            f"data.cache_dir={tmp_path / 'cache'}"]
+    val = evaluate_in_process(base + ["eval.split=val"], tmp_path / "val")
+    test = evaluate_in_process(base, tmp_path / "test")
+    data = DataConfig(fold="hotel", root=str(resolve_data_root()), cache_dir=None)
+    assert val["test_split"] == "val" and test["test_split"] == "test"
+    assert val["n_trajectories"] == load_split(data, "val").n_trajectories != test["n_trajectories"]
+    assert test["n_trajectories"] == load_split(data, "test").n_trajectories
+    with pytest.raises(ConfigError, match="eval.split must be one of"):
+        evaluate_in_process(base + ["eval.split=train"], tmp_path / "bad")
+    d = write_rows(tmp_path / "d" / "a.txt", scene_rows(), "\t").parent
+    with pytest.raises(ConfigError, match="eval.split=val needs data=eth_ucy"):
+        evaluate_in_process([f"checkpoint={models['none']}", f"data.dir={d}", "eval.split=val"], tmp_path / "f")
+
+
 def test_default_checkpoint_missing_is_a_clear_error(tmp_path, monkeypatch):
     from predictor.use import api
     monkeypatch.setattr(api, "DEFAULT_CHECKPOINT", tmp_path / "all_scenes.pt")
