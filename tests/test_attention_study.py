@@ -27,6 +27,7 @@ from predictor.evaluation.study import (
     paired_interval,
     scorer_label,
     study_rows,
+    variant_label,
 )
 from predictor.training.attention_cache import scorer_fingerprint
 from predictor.training.run_record import RunConflictError, finished_record
@@ -248,6 +249,20 @@ def test_variants_of_one_recipe_are_kept_apart_and_interacting_pairs_are_differe
     assert plain.d_ade_pct == pytest.approx(-2.0) and math.isnan(plain.d_ade_interacting)
 
 
+def test_the_hinge_margin_and_the_fde_term_are_variants_of_their_own() -> None:
+    """A margin only counts with the hinge on and when it differs from the hinge's distance (null and 0.2 are the
+    plain hinge); an FDE term is tagged with its weight, so the cells that add them never duplicate the recipe."""
+    def label(**train: object) -> str:
+        return variant_label({"config": {"predictor": {"social_motion": True, "finetune_scorer": True},
+                                         "train": {"collision_distance": 0.2, **train}}})
+
+    assert label(collision_weight=1.0) == "motion + collision 1 + finetuned"
+    assert label(collision_weight=1.0, collision_margin=None) == label(collision_weight=1.0, collision_margin=0.2)
+    assert label(collision_weight=1.0, collision_margin=0.4) == "motion + collision 1 + margin 0.4 m + finetuned"
+    assert label(collision_weight=0.0, collision_margin=0.4) == "motion + finetuned"
+    assert label(collision_weight=1.0, fde_weight=0.5) == "motion + collision 1 + fde 0.5 + finetuned"
+
+
 def test_each_mechanism_is_paired_with_the_variant_without_it() -> None:
     """Issue 22's ablation: ``motion + collision 1 + nce 0.1`` against ``motion + collision 1`` (one tag fewer), same
     fusion and scorer; never against a variant that differs by two mechanisms, or by another fusion."""
@@ -358,11 +373,12 @@ def test_a_control_checkpoint_rebuilds_its_scorer_and_checks_it() -> None:
 
 
 def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_path: Path) -> None:
-    """results/attention_study.csv's (improved, motion + collision 1, zara1, embed, default+nearest5, 1) row and
-    pipelines.evaluate on the shipped predictor/assets/zara1_embed.pt agree: the shipped model is the study's
-    social_embed seed-1 model (issue 22's recipe: the neighbours' motion, the collision hinge, the trained scorer
-    on each target's 5 nearest neighbours) plus a multimodal head fitted on its frozen encoder
-    (results/stage2/ship_social.sh), and the head leaves the deterministic figures as the study measured them."""
+    """results/attention_study.csv's (improved, motion + collision 1 + finetuned, zara1, crowd, default+nearest5, 1)
+    row and pipelines.evaluate on the shipped predictor/assets/zara1_embed.pt agree: the shipped attention model is
+    the study's social_crowd_tuned seed-1 model (issue 22's recipe: the neighbours' motion, the collision hinge, the
+    scorer's crowd embedding over each target's 5 nearest neighbours, the scorer fine-tuned from its RL weights) plus
+    a multimodal head fitted on its frozen encoder (results/stage2/ship_social.sh), and the head leaves the
+    deterministic figures as the study measured them."""
     import subprocess
     import sys
 
@@ -373,10 +389,12 @@ def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_pat
     _, shipped = load_checkpoint(shipped_path)
     config = shipped["model_config"]
     assert config["still_rule"] == "cv" and config["social_motion"] and config["modes"] == 20
+    assert config["fusion"] == "crowd" and config["finetune_scorer"]
     table = pd.read_csv(repo / "results" / "attention_study.csv")
-    row = table[(table.recipe == "improved") & (table.variant == "motion + collision 1") & (table.fold == "zara1")
-                & (table.fusion == "embed") & (table.scorer == "default+nearest5") & (table.seed == 1)]
-    assert len(row) == 1, "the study's social_embed seed-1 zara1 run has not landed in results/attention_study.csv"
+    row = table[(table.recipe == "improved") & (table.variant == "motion + collision 1 + finetuned")
+                & (table.fold == "zara1") & (table.fusion == "crowd") & (table.scorer == "default+nearest5")
+                & (table.seed == 1)]
+    assert len(row) == 1, "the study's social_crowd_tuned seed-1 zara1 run is not in results/attention_study.csv"
     subprocess.run([sys.executable, "-m", "pipelines.evaluate", f"checkpoint={shipped_path}", "data=eth_ucy",
                     "data.fold=zara1", "eval.per_type=false", f"hydra.run.dir={tmp_path / 'run'}"], cwd=repo,
                    check=True, capture_output=True)

@@ -72,7 +72,7 @@ def scorer_label(record: dict[str, Any]) -> str:
 
 def variant_tags(record: dict[str, Any]) -> list[str]:
     """What a run adds to its recipe's model and training (issue 22's mechanisms), from its recorded config:
-    ``motion`` (``predictor.social_motion``), ``collision <w>`` (``train.collision_weight``), ``margin <m> m`` (``train.collision_margin``), ``grid <s> m``
+    ``motion`` (``predictor.social_motion``), ``collision <w>`` (``train.collision_weight``), ``margin <m> m`` (``train.collision_margin``), ``fde <w>`` (``train.fde_weight``), ``grid <s> m``
     (``predictor.neighborhood_size`` other than the default), ``nce <w>`` (``train.contrast_weight``), ``scale <s>``
     (``train.scale_augment``), ``mean pool`` (``predictor.pooling=mean``), ``finetuned`` (``predictor.finetune_scorer``:
     the scorer trained end to end from the weights its ``scorer`` names); [] for none of them."""
@@ -85,6 +85,8 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     margin = train.get("collision_margin")
     tags += [f"margin {float(margin):g} m"] if weight > 0 and margin is not None \
         and float(margin) != float(train.get("collision_distance") or 0.2) else []
+    fde = float(train.get("fde_weight") or 0.0)
+    tags += [f"fde {fde:g}"] if fde > 0 else []
     contrast = float(train.get("contrast_weight") or 0.0)
     tags += [f"nce {contrast:g}"] if contrast > 0 else []
     scale = float(train.get("scale_augment") or 1.0)
