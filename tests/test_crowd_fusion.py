@@ -18,6 +18,7 @@ from predictor.training.checkpoint import (
     load_checkpoint,
     scorer_network_entry,
 )
+from predictor.use.export import export_model
 
 CROWD = dict(fusion="crowd", frame="local", cv_residual=True, reflect_average=True, social_motion=True)
 
@@ -128,6 +129,16 @@ def test_a_tuned_scorer_survives_the_checkpoint(tmp_path):
         other = local_rollout(untuned.eval(), pos, pairs, scorer).predictions
     assert torch.equal(got, want)
     assert not torch.allclose(other, want)  # the tuned weights matter
+    # the export that makes a shipped model keeps the copy's shape too (it once dropped it)
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True), (run / ".hydra").mkdir()
+    path.rename(run / "checkpoints" / "best.pt")
+    (run / "metrics.json").write_text("{}")
+    (run / ".hydra" / "config.yaml").write_text("seed: 0\n")
+    (run / ".hydra" / "overrides.yaml").write_text("- predictor.finetune_scorer=true\n")
+    shipped, _ = load_checkpoint(export_model(run, tmp_path / "assets", "tuned")["checkpoint"])
+    with torch.no_grad():
+        assert torch.equal(local_rollout(shipped.eval(), pos, pairs, random_scorer(7).restrict(5)).predictions, want)
     torch.save({"format_version": CHECKPOINT_VERSION, "model_config": config.to_dict(), "model": model.state_dict()},
                path)
     with pytest.raises(CheckpointError, match="scorer_network"):

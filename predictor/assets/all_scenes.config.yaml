@@ -1,5 +1,5 @@
 # Hydra config of the run that made this model. Its command line was
-#   python -m pipelines.stage2_predict data.fold=all predictor.fusion=embed seed=0 train.num_threads=1 train.progress_bar=false eval.plots=false resume=true
+#   python -m pipelines.stage2_predict data.fold=all seed=0 train.num_threads=1 train.progress_bar=false eval.plots=false resume=true predictor.fusion=crowd predictor.finetune_scorer=true scorer.kind=trained
 # scorer fingerprint f50d6e959bfec27b489db00c500c8fc74e88b826df2e2ee1f2c9273ac65d073c (shipped as attention_rl/assets/scorer.pt when exported)
 train:
   lr: 0.001
@@ -26,6 +26,9 @@ train:
   collision_weight: 1.0
   collision_distance: 0.2
   augment: reflect
+  contrast_weight: 0.0
+  contrast_temperature: 0.1
+  scale_augment: 1.0
   patience: 0
   mirror_in_training: false
 modes:
@@ -66,6 +69,9 @@ eval:
     grp_std_thresh: 0.2
   category_workers: 2
   category_cache_dir: ${hydra:runtime.cwd}/.cache/categories
+  separation:
+    distance: 0.25
+    iterations: 20
   plots: false
   trajectory_plots: 4
 data:
@@ -79,7 +85,7 @@ data:
   cache_dir: ${hydra:runtime.cwd}/.cache/windows
   name: eth_ucy
 predictor:
-  fusion: embed
+  fusion: crowd
   embedding_dim: 64
   hidden_dim: 128
   grid_size: 4
@@ -98,7 +104,11 @@ predictor:
   mode_steps: 12
   mode_hidden: 128
   social_motion: true
+  pooling: sum
+  contrast_dim: 0
   mode_scale: false
+  crowd_dim: 50
+  finetune_scorer: true
   name: social_lstm
 recipe_name: improved
 preset_name: paper

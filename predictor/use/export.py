@@ -18,7 +18,7 @@ from predictor.training.checkpoint import load_checkpoint
 
 # Fields of a training checkpoint that a shipped model keeps; the rest only serves resume=true.
 KEPT_FIELDS = ("format_version", "model_config", "train_config", "model", "epoch", "history", "best_val_ade",
-               "scorer_fingerprint", "scorer_source")
+               "scorer_fingerprint", "scorer_source", "scorer_network")  # the last: a fine-tuned scorer's shape
 
 
 def run_files(run_dir: str | os.PathLike) -> dict[str, Path]:
