@@ -37,7 +37,8 @@ train:
   collision_weight: 1.0     # the collision hinge on the rollout's own predictions (predictor.model.collision; 1 chosen on
   #                           ZARA1's and HOTEL's validation split: under 1 % of val ADE for a quarter less val Col-I)
   collision_distance: 0.2   # m between predicted centres: Col-I's 2 x 0.1 m
-  collision_margin: null    # m: the hinge out to min(margin, the pair's true gap); null = collision_distance
+  collision_margin: null    # m: the hinge out to min(margin, the pair's true gap); null = collision_distance (0.4
+  #                           cut val Col-I by a third for 2 % more val ADE; results/social/README.md)
   augment: reflect          # with mirror_in_training=false: one copy on randomly mirrored scenes
   mirror_in_training: false # half the training cost; validation and test use the mirror average
   patience: 0
