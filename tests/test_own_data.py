@@ -369,7 +369,8 @@ def test_shipped_models_load_with_their_scorer_and_say_what_they_score(path):
 
 def test_shipped_models_stay_light():
     """Eleven models (five folds x {embed, none} + all_scenes) without optimizer state, each with a 20-hypothesis
-    head and the neighbours' motion in its social tensor (issue 22): 1.75 MB (none), 2.18 MB (embed: the crowd model with its fine-tuned scorer copy)."""
+    head and the neighbours' motion in its social tensor (issue 22): 1.75 MB (none), 2.18 MB (embed: the crowd model
+    with its fine-tuned scorer copy)."""
     files = list((REPO / "predictor" / "assets").glob("*.pt"))
     assert len(files) == 11 and all(p.stat().st_size < 2.5e6 for p in files)
     assert sum(p.stat().st_size for p in (REPO / "predictor" / "assets").glob("*")) < 25e6

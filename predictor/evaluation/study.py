@@ -72,7 +72,8 @@ def scorer_label(record: dict[str, Any]) -> str:
 
 def variant_tags(record: dict[str, Any]) -> list[str]:
     """What a run adds to its recipe's model and training (issue 22's mechanisms), from its recorded config:
-    ``motion`` (``predictor.social_motion``), ``collision <w>`` (``train.collision_weight``), ``margin <m> m`` (``train.collision_margin``), ``fde <w>`` (``train.fde_weight``), ``grid <s> m``
+    ``motion`` (``predictor.social_motion``), ``collision <w>`` (``train.collision_weight``), ``margin <m> m``
+    (``train.collision_margin``), ``fde <w>`` (``train.fde_weight``), ``grid <s> m``
     (``predictor.neighborhood_size`` other than the default), ``nce <w>`` (``train.contrast_weight``), ``scale <s>``
     (``train.scale_augment``), ``mean pool`` (``predictor.pooling=mean``), ``finetuned`` (``predictor.finetune_scorer``:
     the scorer trained end to end from the weights its ``scorer`` names); [] for none of them."""
