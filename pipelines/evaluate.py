@@ -27,7 +27,14 @@ from pipelines.cli import hydra_task, run_command
 from pipelines.config import ConfigError, build, code_revision, require_int, seed_everything, set_threads
 from pipelines.schema import register
 from pipelines.settings import best_of_rule, per_type_settings, sampled_cv_spreads, separation_settings
-from predictor.data.eth_ucy import ALL_SCENES, DataConfig, WindowSet, load_split, resolve_data_root
+from predictor.data.eth_ucy import (
+    ALL_SCENES,
+    DataConfig,
+    WindowSet,
+    load_split,
+    resolve_data_root,
+    scored_split,
+)
 from predictor.data.own_files import FilesConfig, load_dir
 from predictor.evaluation.baselines import fit_sampled_cv
 from predictor.evaluation.record import SAMPLED_CV_SEED
@@ -43,8 +50,8 @@ EVAL_SPLITS = ("test", "val")  # eval.split with data=eth_ucy: val scores the fo
 #                                chose the checkpoint, so a choice between models never looks at the test scene
 
 
-def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str]:
-    """The windows to score, their fold label and the data kind."""
+def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str, str]:
+    """The windows to score, their fold label, the data kind and the split scored (test | val)."""
     kind = cfg.data.get("name")
     if kind not in DATA_KINDS:
         raise ConfigError(f"data.name must be one of {list(DATA_KINDS)}, got {kind!r}")
@@ -59,13 +66,13 @@ def load_windows(cfg: DictConfig) -> tuple[WindowSet, str, str]:
             windows = load_dir(files)
         except (FileNotFoundError, ValueError) as error:
             raise ConfigError(str(error)) from error
-        return windows, Path(files.dir).expanduser().resolve().name, kind
+        return windows, Path(files.dir).expanduser().resolve().name, kind, "test"
     data = build(DataConfig, cfg.data, "data", ignore=("name",))
     try:
         data = dataclasses.replace(data, root=str(resolve_data_root(data.root)))
     except FileNotFoundError as error:
         raise ConfigError(f"data.root: {error}") from error
-    return load_split(data, split), data.fold, kind
+    return load_split(data, split), data.fold, kind, scored_split(data.fold, split)
 
 
 def training_windows(cfg: DictConfig, fold: str) -> WindowSet:
@@ -93,7 +100,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         raise ConfigError(f"scorer.path: {error}") from error
     best_of, spreads, per_type = best_of_rule(cfg.eval), sampled_cv_spreads(cfg.eval), per_type_settings(cfg.eval)
     separation = separation_settings(cfg.eval, "eval.separation")
-    windows, fold, kind = load_windows(cfg)
+    windows, fold, kind, split = load_windows(cfg)
     (run_dir / "data_report.json").write_text(json.dumps(json_ready(windows.report), indent=2, default=str))
     if len(windows) == 0:
         raise ConfigError(f"no evaluation window in the data ({kind}): a window needs "
@@ -110,8 +117,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         best_of=best_of, sampled_cv=spreads, categories=per_type.categorise(windows) if per_type else None,
         separation=separation) | {
         "data_dir": str(cfg.data.get("dir")) if kind == "files" else None,
-        "test_split": ("val" if kind == "eth_ucy" and (cfg.eval.get("split") == "val" or fold == ALL_SCENES)
-                       else "test"),
+        "test_split": split,
         "wall_seconds": time.perf_counter() - started, "code_revision": code_revision(),
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
@@ -120,7 +126,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     base = record["baselines"]
     log.info("%s on %s (%d windows, %d trajectories): ADE %.3f m, FDE %.3f m (constant velocity %.3f / %.3f, "
              "linear %.3f / %.3f); written to %s", checkpoint_path,
-             fold if record["test_split"] == "test" else f"{fold} (val split)", record["n_windows"],
+             fold if split == "test" else f"{fold} (val split)", record["n_windows"],
              record["n_trajectories"], record["ade"], record["fde"], base["constant_velocity"]["ade"],
              base["constant_velocity"]["fde"], base["linear"]["ade"], base["linear"]["fde"], run_dir / "metrics.json")
     return record

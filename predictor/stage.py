@@ -19,7 +19,7 @@ import torch
 
 from attention_rl.artifacts import atomic_torch_save, seed_everything
 from attention_rl.scorer import SHIPPED_SCORER, build_scorer, code_revision, limited_label
-from predictor.data.eth_ucy import ALL_SCENES, DataConfig, WindowSet, load_split
+from predictor.data.eth_ucy import DataConfig, WindowSet, load_split, scored_split
 from predictor.data.synthetic import make_synthetic_dataset
 from predictor.evaluation.baselines import fit_sampled_cv
 from predictor.evaluation.categories import PerTypeSettings
@@ -186,7 +186,7 @@ def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], 
                               "fusion": None, "seed": settings.seed, "recipe": settings.recipe,
                               "study_cell": study_cell,
                               # the all-scene model has no held-out scene: it is scored on the val parts
-                              "test_split": "val" if settings.data.fold == ALL_SCENES else "test"}
+                              "test_split": scored_split(settings.data.fold, "test")}
     spreads = settings.sampled_cv or fit_sampled_cv(sets["train"].observed(), sets["train"].future(),
                                                      settings.n_samples, SAMPLED_CV_SEED)
     categories = settings.per_type.categorise(test_set) if settings.per_type else None

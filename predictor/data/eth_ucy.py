@@ -178,6 +178,12 @@ def resolve_data_root(root: str | os.PathLike | None = None) -> Path:
     return verify_md5sums(_check_root(SHIPPED_ROOT, "the copy shipped with the package"))
 
 
+def scored_split(fold: str, split: str) -> str:
+    """The split whose files ``split`` of ``fold`` reads: the all-scene model has no held-out scene, so its
+    "test" is the val parts (see ALL_SCENES); what a metrics.json records as ``test_split``."""
+    return "val" if fold == ALL_SCENES and split == "test" else split
+
+
 def split_files(root: str | os.PathLike, fold: str, split: str) -> list[Path]:
     """The files of one split of one fold, in a fixed order."""
     if fold not in VALID_FOLDS:
@@ -185,8 +191,7 @@ def split_files(root: str | os.PathLike, fold: str, split: str) -> list[Path]:
     if split not in SPLITS:
         raise ValueError(f"split={split!r} is not one of {list(SPLITS)}")
     root = Path(root)
-    if fold == ALL_SCENES and split == "test":
-        split = "val"  # no held-out scene (see ALL_SCENES)
+    split = scored_split(fold, split)
     if split == "test":
         paths = [root / "all_data" / f"{stem}.txt" for stem in FOLDS[fold]["test"]]
     else:
