@@ -56,6 +56,10 @@ class TrainConfig(PlainDict):
     contrast_temperature: float = 0.1  # its softmax temperature
     scale_augment: float = 1.0  # >= 1: each training window scaled about its origin by a factor drawn log-uniformly
     #                             from [1 / it, it] (speeds and spacings together; 1 = off, the rollout recipe only)
+    overlay_augment: float = 0.0  # probability that two training windows of a batch become one denser scene
+    #                               (predictor.training.overlay; 0 = off, the rollout recipe only)
+    overlay_clearance: float = 0.5  # metres: an overlay is kept only if the two crowds' true paths stay this far apart
+    overlay_spread: float = 2.0  # metres: the second crowd's centre lands within this of the first's
     patience: int = 0  # stop after this many epochs without a better validation ADE (0 = never)
     mirror_in_training: bool = True  # False: train one copy (not the mirror average) on randomly reflected
     #                                  scenes, half the cost; validation and test still average (the model's setting)
@@ -80,6 +84,15 @@ class TrainConfig(PlainDict):
             raise ValueError(f"train.contrast_temperature must be a number > 0, got {self.contrast_temperature!r}")
         if self.contrast_weight > 0 and self.loss != "rollout":
             raise ValueError("train.contrast_weight > 0 needs train.loss=rollout (the `improved` recipe's training)")
+        if isinstance(self.overlay_augment, bool) or not isinstance(self.overlay_augment, (int, float)) \
+                or not 0.0 <= self.overlay_augment <= 1.0:
+            raise ValueError(f"train.overlay_augment must be a probability in [0, 1], got {self.overlay_augment!r}")
+        for name in ("overlay_clearance", "overlay_spread"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+                raise ValueError(f"train.{name} must be a number >= 0 (metres), got {value!r}")
+        if self.overlay_augment > 0 and self.loss != "rollout":
+            raise ValueError("train.overlay_augment > 0 needs train.loss=rollout (the `improved` recipe's training)")
         if self.scale_augment > 1.0 and self.loss != "rollout":
             raise ValueError("train.scale_augment > 1 needs train.loss=rollout (the `improved` recipe's training)")
         if self.collision_margin is not None and (

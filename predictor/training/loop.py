@@ -48,6 +48,7 @@ from predictor.training.checkpoint import (
     scorer_network_entry,
 )
 from predictor.training.config import TrainConfig
+from predictor.training.overlay import overlay_windows
 
 log = logging.getLogger(__name__)
 
@@ -229,7 +230,8 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
             batches = [order[k:k + train_cfg.batch_windows] for k in range(0, len(order), train_cfg.batch_windows)]
         aug_rng = np.random.default_rng([train_cfg.seed, epoch, 1])
         scale_rng = np.random.default_rng([train_cfg.seed, epoch, 3])  # its own stream: the others stay as they were
-        total, count = 0.0, 0
+        overlay_rng = np.random.default_rng([train_cfg.seed, epoch, 4])
+        total, count, overlaid, refused = 0.0, 0, 0, 0
         for k, ids in enumerate(tqdm(batches, desc=f"epoch {epoch + 1}/{train_cfg.epochs}", unit="batch",
                                      leave=False, disable=not train_cfg.progress_bar, mininterval=2.0,
                                      dynamic_ncols=True)):
@@ -240,7 +242,13 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                     pos = augment_windows(pos, b.pairs, aug_rng, train_cfg.augment)
                 if train_cfg.scale_augment > 1.0:
                     pos = scale_windows(pos, b.pairs, scale_rng, train_cfg.scale_augment)
-                loss, _ = rollout_loss(model, pos, b.pairs.to(device), scorer, obs_len, pred_len, dt,
+                batch_pairs = b.pairs.to(device)
+                if train_cfg.overlay_augment > 0:
+                    pos, batch_pairs, done = overlay_windows(pos, batch_pairs, overlay_rng, train_cfg.overlay_augment,
+                                                             train_cfg.overlay_clearance, train_cfg.overlay_spread,
+                                                             obs_len)
+                    overlaid, refused = overlaid + done.merged, refused + done.refused
+                loss, _ = rollout_loss(model, pos, batch_pairs, scorer, obs_len, pred_len, dt,
                                        teacher_forcing=train_cfg.loss == "teacher_forced_nll",
                                        nll_weight=train_cfg.nll_weight, fde_weight=train_cfg.fde_weight,
                                        reflect_average=None if train_cfg.mirror_in_training else False,
@@ -281,6 +289,8 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
             val_loss = teacher_forced_loss(model, val_set, val_att, train_cfg.eval_batch_windows, F, device)
         record = {"epoch": epoch + 1, "train_loss": train_loss, "val_loss": val_loss,
                   "val_ade": val_ade, "val_fde": val_fde, "val_col": val_col, "seconds": time.perf_counter() - t0}
+        if train_cfg.overlay_augment > 0:  # how many pairs of windows trained as one scene (and were too close)
+            record |= {"overlaid": overlaid, "overlay_refused": refused}
         if not all(math.isfinite(record[k]) for k in ("train_loss", "val_loss")):
             raise TrainingDivergedError(f"non-finite loss at epoch {epoch + 1}: {record}; last good checkpoint "
                                         f"kept at {last_path if last_path.exists() else '(none yet)'}")
