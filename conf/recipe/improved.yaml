@@ -39,6 +39,9 @@ train:
   collision_distance: 0.2   # m between predicted centres: Col-I's 2 x 0.1 m
   collision_margin: null    # m: the hinge out to min(margin, the pair's true gap); null = collision_distance (0.4
   #                           cut val Col-I by a third for 2 % more val ADE; results/social/README.md)
+  overlay_augment: 0.0      # probability that two windows of a batch train as one denser scene (predictor/training/
+  #                           overlay.py: the UNIV fold's test crowds are twice as dense as any of its training ones;
+  #                           results/social/README.md, "Denser crowds than training")
   augment: reflect          # with mirror_in_training=false: one copy on randomly mirrored scenes
   mirror_in_training: false # half the training cost; validation and test use the mirror average
   patience: 0
