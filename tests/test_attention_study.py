@@ -373,10 +373,12 @@ def test_a_control_checkpoint_rebuilds_its_scorer_and_checks_it() -> None:
 
 
 def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_path: Path) -> None:
-    """results/attention_study.csv's (improved, motion + collision 1 + finetuned, zara1, crowd, default+nearest5, 1)
-    row and pipelines.evaluate on the shipped predictor/assets/zara1_embed.pt agree: the shipped attention model is
-    the study's social_crowd_tuned seed-1 model (issue 22's recipe: the neighbours' motion, the collision hinge, the
-    scorer's crowd embedding over each target's 5 nearest neighbours, the scorer fine-tuned from its RL weights) plus
+    """results/attention_study.csv's (improved, motion + collision 1 + margin 0.4 m + overlay 0.5 + finetuned, zara1,
+    crowd, default+nearest5, 1) row and pipelines.evaluate on the shipped predictor/assets/zara1_embed.pt agree: the
+    shipped attention model is the study's social_crowd_tuned_overlay_margin seed-1 model (issue 22's recipe: the
+    neighbours' motion, the collision hinge out to 0.4 m of clearance, half the training windows overlaid into denser
+    scenes, the scorer's crowd embedding over each target's 5 nearest neighbours, the scorer fine-tuned from its RL
+    weights) plus
     a multimodal head fitted on its frozen encoder (results/stage2/ship_social.sh), and the head leaves the
     deterministic figures as the study measured them."""
     import subprocess
@@ -390,11 +392,14 @@ def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_pat
     config = shipped["model_config"]
     assert config["still_rule"] == "cv" and config["social_motion"] and config["modes"] == 20
     assert config["fusion"] == "crowd" and config["finetune_scorer"]
+    train = shipped["train_config"]
+    assert train["collision_margin"] == 0.4 and train["overlay_augment"] == 0.5
     table = pd.read_csv(repo / "results" / "attention_study.csv")
-    row = table[(table.recipe == "improved") & (table.variant == "motion + collision 1 + finetuned")
+    row = table[(table.recipe == "improved") & (table.variant == "motion + collision 1 + margin 0.4 m + overlay 0.5 + finetuned")
                 & (table.fold == "zara1") & (table.fusion == "crowd") & (table.scorer == "default+nearest5")
                 & (table.seed == 1)]
-    assert len(row) == 1, "the study's social_crowd_tuned seed-1 zara1 run is not in results/attention_study.csv"
+    assert len(row) == 1, ("the study's social_crowd_tuned_overlay_margin seed-1 zara1 run is not in "
+                           "results/attention_study.csv")
     subprocess.run([sys.executable, "-m", "pipelines.evaluate", f"checkpoint={shipped_path}", "data=eth_ucy",
                     "data.fold=zara1", "eval.per_type=false", f"hydra.run.dir={tmp_path / 'run'}"], cwd=repo,
                    check=True, capture_output=True)

@@ -1,5 +1,5 @@
 # Hydra config of the run that made this model. Its command line was
-#   python -m pipelines.stage2_predict data.fold=univ seed=1 modes.from_checkpoint=/work/main/results/attention_study/runs/social_crowd_tuned/$\{data.fold\}_seed1/checkpoints/best.pt train.num_threads=1 train.progress_bar=False eval.plots=False resume=True predictor.fusion=crowd predictor.finetune_scorer=True scorer.kind=trained
+#   python -m pipelines.stage2_predict data.fold=univ seed=1 modes.from_checkpoint=/work/main/results/attention_study/runs/social_crowd_tuned_overlay_margin/$\{data.fold\}_seed1/checkpoints/best.pt train.num_threads=1 train.progress_bar=False eval.plots=False resume=True predictor.fusion=crowd predictor.finetune_scorer=True scorer.kind=trained train.collision_margin=0.4 train.overlay_augment=0.5
 # scorer fingerprint f50d6e959bfec27b489db00c500c8fc74e88b826df2e2ee1f2c9273ac65d073c (shipped as attention_rl/assets/scorer.pt when exported)
 train:
   lr: 0.001
@@ -25,10 +25,14 @@ train:
   fde_weight: 0.0
   collision_weight: 1.0
   collision_distance: 0.2
+  collision_margin: 0.4
   augment: reflect
   contrast_weight: 0.0
   contrast_temperature: 0.1
   scale_augment: 1.0
+  overlay_augment: 0.5
+  overlay_clearance: 0.5
+  overlay_spread: 2.0
   patience: 0
   mirror_in_training: false
 modes:
@@ -43,7 +47,7 @@ modes:
   ce_weight: 0.1
   scale: true
   kde_weight: 1.0
-  from_checkpoint: /work/main/results/attention_study/runs/social_crowd_tuned/${data.fold}_seed1/checkpoints/best.pt
+  from_checkpoint: /work/main/results/attention_study/runs/social_crowd_tuned_overlay_margin/${data.fold}_seed1/checkpoints/best.pt
 seed: 1
 study_cell: null
 resume: true

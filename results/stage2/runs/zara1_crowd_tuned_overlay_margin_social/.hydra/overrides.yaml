@@ -1,0 +1,12 @@
+- data.fold=zara1
+- seed=1
+- modes.from_checkpoint=/work/main/results/attention_study/runs/social_crowd_tuned_overlay_margin/$\{data.fold\}_seed1/checkpoints/best.pt
+- train.num_threads=1
+- train.progress_bar=False
+- eval.plots=False
+- resume=True
+- predictor.fusion=crowd
+- predictor.finetune_scorer=True
+- scorer.kind=trained
+- train.collision_margin=0.4
+- train.overlay_augment=0.5
