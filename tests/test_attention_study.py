@@ -395,7 +395,8 @@ def test_the_study_row_of_the_shipped_zara1_model_is_what_evaluate_gives(tmp_pat
     train = shipped["train_config"]
     assert train["collision_margin"] == 0.4 and train["overlay_augment"] == 0.5
     table = pd.read_csv(repo / "results" / "attention_study.csv")
-    row = table[(table.recipe == "improved") & (table.variant == "motion + collision 1 + margin 0.4 m + overlay 0.5 + finetuned")
+    variant = "motion + collision 1 + margin 0.4 m + overlay 0.5 + finetuned"
+    row = table[(table.recipe == "improved") & (table.variant == variant)
                 & (table.fold == "zara1") & (table.fusion == "crowd") & (table.scorer == "default+nearest5")
                 & (table.seed == 1)]
     assert len(row) == 1, ("the study's social_crowd_tuned_overlay_margin seed-1 zara1 run is not in "

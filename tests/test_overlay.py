@@ -1,4 +1,4 @@
-"""train.overlay_augment (predictor.training.overlay): two real crowds made one denser scene, rigidly, never too close."""
+"""train.overlay_augment (predictor.training.overlay): two real crowds made one denser scene, rigidly, kept apart."""
 
 from __future__ import annotations
 
