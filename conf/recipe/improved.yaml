@@ -42,6 +42,9 @@ train:
   overlay_augment: 0.0      # probability that two windows of a batch train as one denser scene (predictor/training/
   #                           overlay.py: the UNIV fold's test crowds are twice as dense as any of its training ones;
   #                           results/social/README.md, "Denser crowds than training")
+  jitter_augment: 0.0       # probability that a training window's observed frames get annotation noise (predictor/
+  #                           training/jitter.py: BIWI's clicked tracks jitter, UCY's splines do not; results/social/
+  jitter_max_std: 0.03      # README.md, "Annotation noise"): metres, drawn from [0, this] per window (twice BIWI's)
   augment: reflect          # with mirror_in_training=false: one copy on randomly mirrored scenes
   mirror_in_training: false # half the training cost; validation and test use the mirror average
   patience: 0

@@ -75,7 +75,8 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     ``motion`` (``predictor.social_motion``), ``collision <w>`` (``train.collision_weight``), ``margin <m> m``
     (``train.collision_margin``), ``fde <w>`` (``train.fde_weight``), ``grid <s> m``
     (``predictor.neighborhood_size`` other than the default), ``nce <w>`` (``train.contrast_weight``), ``scale <s>``
-    (``train.scale_augment``), ``overlay <p>`` (``train.overlay_augment``), ``mean pool`` (``predictor.pooling=mean``), ``finetuned`` (``predictor.finetune_scorer``:
+    (``train.scale_augment``), ``overlay <p>`` (``train.overlay_augment``), ``jitter <p>``
+    (``train.jitter_augment``), ``mean pool`` (``predictor.pooling=mean``), ``finetuned`` (``predictor.finetune_scorer``:
     the scorer trained end to end from the weights its ``scorer`` names); [] for none of them."""
     config = record.get("config") or {}
     predictor = config.get("predictor") or {}
@@ -94,6 +95,8 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     tags += [f"scale {scale:g}"] if scale > 1 else []
     overlay = float(train.get("overlay_augment") or 0.0)
     tags += [f"overlay {overlay:g}"] if overlay > 0 else []
+    jitter = float(train.get("jitter_augment") or 0.0)
+    tags += [f"jitter {jitter:g}"] if jitter > 0 and float(train.get("jitter_max_std") or 0.03) > 0 else []
     tags += ["mean pool"] if predictor.get("pooling") == "mean" else []
     tags += ["finetuned"] if predictor.get("finetune_scorer") else []
     side = predictor.get("neighborhood_size")

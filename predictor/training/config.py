@@ -60,6 +60,9 @@ class TrainConfig(PlainDict):
     #                               (predictor.training.overlay; 0 = off, the rollout recipe only)
     overlay_clearance: float = 0.5  # metres: an overlay is kept only if the two crowds' true paths stay this far apart
     overlay_spread: float = 2.0  # metres: the second crowd's centre lands within this of the first's
+    jitter_augment: float = 0.0  # probability that a training window's observed frames get annotation noise
+    #                              (predictor.training.jitter; 0 = off, the rollout recipe only)
+    jitter_max_std: float = 0.03  # metres: that noise's standard deviation is drawn from [0, this] per window
     patience: int = 0  # stop after this many epochs without a better validation ADE (0 = never)
     mirror_in_training: bool = True  # False: train one copy (not the mirror average) on randomly reflected
     #                                  scenes, half the cost; validation and test still average (the model's setting)
@@ -91,6 +94,14 @@ class TrainConfig(PlainDict):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
                 raise ValueError(f"train.{name} must be a number >= 0 (metres), got {value!r}")
+        if isinstance(self.jitter_augment, bool) or not isinstance(self.jitter_augment, (int, float)) \
+                or not 0.0 <= self.jitter_augment <= 1.0:
+            raise ValueError(f"train.jitter_augment must be a probability in [0, 1], got {self.jitter_augment!r}")
+        if isinstance(self.jitter_max_std, bool) or not isinstance(self.jitter_max_std, (int, float)) \
+                or not 0.0 <= self.jitter_max_std <= 1.0:
+            raise ValueError(f"train.jitter_max_std must be a number of metres in [0, 1], got {self.jitter_max_std!r}")
+        if self.jitter_augment > 0 and self.loss != "rollout":
+            raise ValueError("train.jitter_augment > 0 needs train.loss=rollout (the `improved` recipe's training)")
         if self.overlay_augment > 0 and self.loss != "rollout":
             raise ValueError("train.overlay_augment > 0 needs train.loss=rollout (the `improved` recipe's training)")
         if self.scale_augment > 1.0 and self.loss != "rollout":

@@ -48,6 +48,7 @@ from predictor.training.checkpoint import (
     scorer_network_entry,
 )
 from predictor.training.config import TrainConfig
+from predictor.training.jitter import jitter_windows
 from predictor.training.overlay import overlay_windows
 
 log = logging.getLogger(__name__)
@@ -231,7 +232,8 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
         aug_rng = np.random.default_rng([train_cfg.seed, epoch, 1])
         scale_rng = np.random.default_rng([train_cfg.seed, epoch, 3])  # its own stream: the others stay as they were
         overlay_rng = np.random.default_rng([train_cfg.seed, epoch, 4])
-        total, count, overlaid, refused = 0.0, 0, 0, 0
+        jitter_rng = np.random.default_rng([train_cfg.seed, epoch, 5])
+        total, count, overlaid, refused, jittered = 0.0, 0, 0, 0, 0
         for k, ids in enumerate(tqdm(batches, desc=f"epoch {epoch + 1}/{train_cfg.epochs}", unit="batch",
                                      leave=False, disable=not train_cfg.progress_bar, mininterval=2.0,
                                      dynamic_ncols=True)):
@@ -248,6 +250,10 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                                                              train_cfg.overlay_clearance, train_cfg.overlay_spread,
                                                              obs_len)
                     overlaid, refused = overlaid + done.merged, refused + done.refused
+                if train_cfg.jitter_augment > 0:  # after the overlay: a merged scene is jittered as one window
+                    pos, noisy = jitter_windows(pos, batch_pairs, jitter_rng, train_cfg.jitter_augment,
+                                                train_cfg.jitter_max_std, obs_len)
+                    jittered += noisy
                 loss, _ = rollout_loss(model, pos, batch_pairs, scorer, obs_len, pred_len, dt,
                                        teacher_forcing=train_cfg.loss == "teacher_forced_nll",
                                        nll_weight=train_cfg.nll_weight, fde_weight=train_cfg.fde_weight,
@@ -291,6 +297,8 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                   "val_ade": val_ade, "val_fde": val_fde, "val_col": val_col, "seconds": time.perf_counter() - t0}
         if train_cfg.overlay_augment > 0:  # how many pairs of windows trained as one scene (and were too close)
             record |= {"overlaid": overlaid, "overlay_refused": refused}
+        if train_cfg.jitter_augment > 0:  # how many windows trained with noise on their observed frames
+            record |= {"jittered": jittered}
         if not all(math.isfinite(record[k]) for k in ("train_loss", "val_loss")):
             raise TrainingDivergedError(f"non-finite loss at epoch {epoch + 1}: {record}; last good checkpoint "
                                         f"kept at {last_path if last_path.exists() else '(none yet)'}")
