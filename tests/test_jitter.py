@@ -53,6 +53,16 @@ def test_the_noise_has_the_drawn_spread():
     assert per_window.max() < 1.3 * s and abs(noise.mean()) < 1e-3
 
 
+def test_one_level_when_min_equals_max():
+    """min_std = max_std: every jittered window has that spread (up to sampling), not a spread down to 0."""
+    sizes = [8] * 300
+    x, pairs = straight_walkers(sizes)
+    out, n = jitter_windows(x, pairs, np.random.default_rng(2), 1.0, 0.015, OBS, min_std=0.015)
+    per_window = (out - x)[:, :OBS].numpy().reshape(len(sizes), -1).std(axis=1)
+    assert n == len(sizes) and abs(np.median(per_window) / 0.015 - 1.0) < 0.05
+    assert per_window.min() > 0.6 * 0.015  # 128 draws per window: none looks clean
+
+
 def test_the_jitter_is_a_function_of_the_seed():
     x, pairs = straight_walkers([2, 2, 3, 1])
     a = jitter_windows(x, pairs, np.random.default_rng([1, 0, 5]), 0.5, 0.03, OBS)
@@ -62,7 +72,8 @@ def test_the_jitter_is_a_function_of_the_seed():
 
 
 @pytest.mark.parametrize("key,value", [("jitter_augment", 1.5), ("jitter_augment", -0.1), ("jitter_augment", True),
-                                       ("jitter_max_std", -0.01), ("jitter_max_std", "0.03"), ("jitter_max_std", 2.0)])
+                                       ("jitter_max_std", -0.01), ("jitter_max_std", "0.03"), ("jitter_max_std", 2.0),
+                                       ("jitter_min_std", -0.01), ("jitter_min_std", 0.05)])
 def test_bad_values_are_refused_by_key(key, value):
     with pytest.raises(ValueError, match=f"train.{key}"):
         TrainConfig(**{key: value}, loss="rollout")

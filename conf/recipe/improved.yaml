@@ -44,7 +44,8 @@ train:
   #                           results/social/README.md, "Denser crowds than training")
   jitter_augment: 0.0       # probability that a training window's observed frames get annotation noise (predictor/
   #                           training/jitter.py: BIWI's clicked tracks jitter, UCY's splines do not; results/social/
-  jitter_max_std: 0.03      # README.md, "Annotation noise"): metres, drawn from [0, this] per window (twice BIWI's)
+  jitter_min_std: 0.0       # README.md, "Annotation noise"): its standard deviation in metres, drawn from [min, max]
+  jitter_max_std: 0.03      # per window
   augment: reflect          # with mirror_in_training=false: one copy on randomly mirrored scenes
   mirror_in_training: false # half the training cost; validation and test use the mirror average
   patience: 0

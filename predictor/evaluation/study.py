@@ -75,8 +75,8 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     ``motion`` (``predictor.social_motion``), ``collision <w>`` (``train.collision_weight``), ``margin <m> m``
     (``train.collision_margin``), ``fde <w>`` (``train.fde_weight``), ``grid <s> m``
     (``predictor.neighborhood_size`` other than the default), ``nce <w>`` (``train.contrast_weight``), ``scale <s>``
-    (``train.scale_augment``), ``overlay <p>`` (``train.overlay_augment``), ``jitter <p>``
-    (``train.jitter_augment``), ``mean pool`` (``predictor.pooling=mean``), ``finetuned`` (``predictor.finetune_scorer``:
+    (``train.scale_augment``), ``overlay <p>`` (``train.overlay_augment``), ``jitter <p> (<std> cm)``
+    (``train.jitter_augment``, ``jitter_min_std`` - ``jitter_max_std``), ``mean pool`` (``predictor.pooling=mean``), ``finetuned`` (``predictor.finetune_scorer``:
     the scorer trained end to end from the weights its ``scorer`` names); [] for none of them."""
     config = record.get("config") or {}
     predictor = config.get("predictor") or {}
@@ -96,7 +96,9 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     overlay = float(train.get("overlay_augment") or 0.0)
     tags += [f"overlay {overlay:g}"] if overlay > 0 else []
     jitter = float(train.get("jitter_augment") or 0.0)
-    tags += [f"jitter {jitter:g}"] if jitter > 0 and float(train.get("jitter_max_std") or 0.03) > 0 else []
+    low, high = float(train.get("jitter_min_std") or 0.0), float(train.get("jitter_max_std") or 0.03)
+    spread = f"{100 * high:g} cm" if low == high else f"{100 * low:g}-{100 * high:g} cm"
+    tags += [f"jitter {jitter:g} ({spread})"] if jitter > 0 and high > 0 else []
     tags += ["mean pool"] if predictor.get("pooling") == "mean" else []
     tags += ["finetuned"] if predictor.get("finetune_scorer") else []
     side = predictor.get("neighborhood_size")

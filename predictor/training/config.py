@@ -62,7 +62,8 @@ class TrainConfig(PlainDict):
     overlay_spread: float = 2.0  # metres: the second crowd's centre lands within this of the first's
     jitter_augment: float = 0.0  # probability that a training window's observed frames get annotation noise
     #                              (predictor.training.jitter; 0 = off, the rollout recipe only)
-    jitter_max_std: float = 0.03  # metres: that noise's standard deviation is drawn from [0, this] per window
+    jitter_min_std: float = 0.0  # metres: that noise's standard deviation is drawn from [min, max] per window
+    jitter_max_std: float = 0.03
     patience: int = 0  # stop after this many epochs without a better validation ADE (0 = never)
     mirror_in_training: bool = True  # False: train one copy (not the mirror average) on randomly reflected
     #                                  scenes, half the cost; validation and test still average (the model's setting)
@@ -97,9 +98,13 @@ class TrainConfig(PlainDict):
         if isinstance(self.jitter_augment, bool) or not isinstance(self.jitter_augment, (int, float)) \
                 or not 0.0 <= self.jitter_augment <= 1.0:
             raise ValueError(f"train.jitter_augment must be a probability in [0, 1], got {self.jitter_augment!r}")
-        if isinstance(self.jitter_max_std, bool) or not isinstance(self.jitter_max_std, (int, float)) \
-                or not 0.0 <= self.jitter_max_std <= 1.0:
-            raise ValueError(f"train.jitter_max_std must be a number of metres in [0, 1], got {self.jitter_max_std!r}")
+        for name in ("jitter_min_std", "jitter_max_std"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+                raise ValueError(f"train.{name} must be a number of metres in [0, 1], got {value!r}")
+        if self.jitter_min_std > self.jitter_max_std:
+            raise ValueError(f"train.jitter_min_std ({self.jitter_min_std}) must be <= train.jitter_max_std "
+                             f"({self.jitter_max_std})")
         if self.jitter_augment > 0 and self.loss != "rollout":
             raise ValueError("train.jitter_augment > 0 needs train.loss=rollout (the `improved` recipe's training)")
         if self.overlay_augment > 0 and self.loss != "rollout":

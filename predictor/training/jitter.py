@@ -11,8 +11,9 @@ constant velocity and the model (``results/social/README.md``, "Annotation noise
 windows teaches the model to smooth a noisy track and to trust a clean one.
 
 How: with probability ``probability`` a window's observed frames (every walker of it, every observed frame) get
-independent Gaussian noise per axis whose standard deviation is drawn uniformly from [0, ``max_std``] metres for
-that window; the future frames, which are the targets, are never touched. Training only: nothing here runs at
+independent Gaussian noise per axis whose standard deviation is drawn uniformly from [``min_std``, ``max_std``]
+metres for that window (``min_std`` = ``max_std``: one level, which the model can tell from a clean track; from 0
+up, some jittered windows look clean and the model learns to distrust every observed speed); the future frames, which are the targets, are never touched. Training only: nothing here runs at
 validation or test time.
 """
 
@@ -26,7 +27,7 @@ from predictor.model.network import PairIndex
 
 
 def jitter_windows(positions: Tensor, pairs: PairIndex, rng: np.random.Generator, probability: float,
-                   max_std: float, obs_len: int) -> tuple[Tensor, int]:
+                   max_std: float, obs_len: int, min_std: float = 0.0) -> tuple[Tensor, int]:
     """``positions`` (N, T, 2), window-contiguous as ``pairs`` says, with noise on the observed frames of some
     windows (the module docstring says how and why); returns the new positions and how many windows were jittered.
     ``probability`` or ``max_std`` 0 returns the batch as it is."""
@@ -34,7 +35,7 @@ def jitter_windows(positions: Tensor, pairs: PairIndex, rng: np.random.Generator
     if probability <= 0 or max_std <= 0 or W == 0:
         return positions, 0
     chosen = rng.random(W) < probability
-    std = np.where(chosen, rng.uniform(0.0, max_std, W), 0.0)
+    std = np.where(chosen, rng.uniform(min_std, max_std, W), 0.0)
     noise = rng.standard_normal((positions.shape[0], obs_len, 2))
     per_row = std[pairs.window.cpu().numpy()]  # (N,) the window's standard deviation for each of its walkers
     noise = torch.as_tensor(noise * per_row[:, None, None], dtype=positions.dtype, device=positions.device)

@@ -252,7 +252,7 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                     overlaid, refused = overlaid + done.merged, refused + done.refused
                 if train_cfg.jitter_augment > 0:  # after the overlay: a merged scene is jittered as one window
                     pos, noisy = jitter_windows(pos, batch_pairs, jitter_rng, train_cfg.jitter_augment,
-                                                train_cfg.jitter_max_std, obs_len)
+                                                train_cfg.jitter_max_std, obs_len, train_cfg.jitter_min_std)
                     jittered += noisy
                 loss, _ = rollout_loss(model, pos, batch_pairs, scorer, obs_len, pred_len, dt,
                                        teacher_forcing=train_cfg.loss == "teacher_forced_nll",
