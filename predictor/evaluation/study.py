@@ -54,6 +54,7 @@ COMPARISONS = [
 ]
 METRICS = ("ade", "fde", "ade_interacting", "col_pred")  # the paired differences
 DEFAULT_GRID_SIDE = 4.0  # metres: conf/predictor/social_lstm.yaml's neighborhood_size (a run's tag names another)
+IMPROVED_EPOCHS = 6  # conf/recipe/improved.yaml's train.epochs (a run of that recipe with other epochs is tagged)
 
 
 def scorer_label(record: dict[str, Any]) -> str:
@@ -76,7 +77,8 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     (``train.collision_margin``), ``fde <w>`` (``train.fde_weight``), ``grid <s> m``
     (``predictor.neighborhood_size`` other than the default), ``nce <w>`` (``train.contrast_weight``), ``scale <s>``
     (``train.scale_augment``), ``overlay <p>`` (``train.overlay_augment``), ``jitter <p> (<std> cm)``
-    (``train.jitter_augment``, ``jitter_min_std`` - ``jitter_max_std``), ``mean pool`` (``predictor.pooling=mean``), ``finetuned`` (``predictor.finetune_scorer``:
+    (``train.jitter_augment``, ``jitter_min_std`` - ``jitter_max_std``), ``<n> epochs`` (``train.epochs`` other than the
+    improved recipe's 6), ``mean pool`` (``predictor.pooling=mean``), ``finetuned`` (``predictor.finetune_scorer``:
     the scorer trained end to end from the weights its ``scorer`` names); [] for none of them."""
     config = record.get("config") or {}
     predictor = config.get("predictor") or {}
@@ -99,6 +101,9 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     low, high = float(train.get("jitter_min_std") or 0.0), float(train.get("jitter_max_std") or 0.03)
     spread = f"{100 * high:g} cm" if low == high else f"{100 * low:g}-{100 * high:g} cm"
     tags += [f"jitter {jitter:g} ({spread})"] if jitter > 0 and high > 0 else []
+    epochs = train.get("epochs")
+    tags += [f"{int(epochs)} epochs"] if record.get("recipe") == "improved" and epochs is not None \
+        and int(epochs) != IMPROVED_EPOCHS else []
     tags += ["mean pool"] if predictor.get("pooling") == "mean" else []
     tags += ["finetuned"] if predictor.get("finetune_scorer") else []
     side = predictor.get("neighborhood_size")
