@@ -32,3 +32,21 @@ def synthetic_windows(sizes: list[int], seed: int = 0, seq_len: int = 20, dt: fl
         ped_ids=np.arange(n, dtype=np.int64),
         report={"synthetic": True} if report is None else report, obs_len=8, pred_len=seq_len - 8, dt=dt,
     )
+
+
+def train_tiny_crowd_models(run_root, runs: int = 2, **train_options) -> list[list[dict]]:
+    """``runs`` trainings, identical in every setting, of a fine-tuned crowd model (the scorer runs on every batch)
+    for 2 epochs on 8 small synthetic windows, with the rollout recipe and ``train_options`` on top; their
+    histories, for tests of what a training-time option does to the loop (counts, seeding)."""
+    from attention_rl.scorer import random_scorer
+    from predictor.model.network import ModelConfig
+    from predictor.training.config import TrainConfig
+    from predictor.training.loop import train
+
+    train_set = synthetic_windows([3, 4, 2, 5, 3, 4, 2, 3], seed=0)
+    val_set = synthetic_windows([3, 2], seed=1)
+    model_cfg = ModelConfig(fusion="crowd", finetune_scorer=True, social_motion=True, frame="local", cv_residual=True,
+                            reflect_average=True, dropout=0.0)
+    cfg = TrainConfig(epochs=2, batch_windows=4, seed=5, num_threads=1, attention_cache_dir=None, eval_batch_windows=8,
+                      optimizer="adamw", loss="rollout", collision_weight=1.0, **train_options)
+    return [train(model_cfg, cfg, train_set, val_set, random_scorer(1), run_root / f"run{k}") for k in range(runs)]

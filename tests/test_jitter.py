@@ -87,20 +87,9 @@ def test_it_needs_the_rollout_loss():
 def test_training_with_jitter_runs_counts_it_and_is_seeded(tmp_path):
     """The loop jitters training batches (after the overlay), records how many windows per epoch, and the same
     seed gives the same run."""
-    from _stage2_synth import synthetic_windows
+    from _stage2_synth import train_tiny_crowd_models
 
-    from attention_rl.scorer import random_scorer
-    from predictor.model.network import ModelConfig
-    from predictor.training.loop import train
-
-    train_set = synthetic_windows([3, 4, 2, 5, 3, 4, 2, 3], seed=0)
-    val_set = synthetic_windows([3, 2], seed=1)
-    model_cfg = ModelConfig(fusion="crowd", finetune_scorer=True, social_motion=True, frame="local", cv_residual=True,
-                            reflect_average=True, dropout=0.0)
-    cfg = TrainConfig(epochs=2, batch_windows=4, seed=5, num_threads=1, attention_cache_dir=None, eval_batch_windows=8,
-                      optimizer="adamw", loss="rollout", collision_weight=1.0, overlay_augment=1.0,
-                      overlay_clearance=0.0, jitter_augment=1.0)
-    runs = [train(model_cfg, cfg, train_set, val_set, random_scorer(1), tmp_path / f"run{k}") for k in range(2)]
+    runs = train_tiny_crowd_models(tmp_path, overlay_augment=1.0, overlay_clearance=0.0, jitter_augment=1.0)
     assert all(h["jittered"] == 4 for h in runs[0])  # 8 windows, overlaid into 4, each jittered
     assert all(np.isfinite(h["train_loss"]) for h in runs[0])
     assert [h["train_loss"] for h in runs[0]] == [h["train_loss"] for h in runs[1]]
