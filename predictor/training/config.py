@@ -88,16 +88,16 @@ class TrainConfig(PlainDict):
             raise ValueError(f"train.contrast_temperature must be a number > 0, got {self.contrast_temperature!r}")
         if self.contrast_weight > 0 and self.loss != "rollout":
             raise ValueError("train.contrast_weight > 0 needs train.loss=rollout (the `improved` recipe's training)")
-        if isinstance(self.overlay_augment, bool) or not isinstance(self.overlay_augment, (int, float)) \
-                or not 0.0 <= self.overlay_augment <= 1.0:
-            raise ValueError(f"train.overlay_augment must be a probability in [0, 1], got {self.overlay_augment!r}")
+        for name in ("overlay_augment", "jitter_augment"):  # probabilities of the rollout recipe's augmentations
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+                raise ValueError(f"train.{name} must be a probability in [0, 1], got {value!r}")
+            if value > 0 and self.loss != "rollout":
+                raise ValueError(f"train.{name} > 0 needs train.loss=rollout (the `improved` recipe's training)")
         for name in ("overlay_clearance", "overlay_spread"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
                 raise ValueError(f"train.{name} must be a number >= 0 (metres), got {value!r}")
-        if isinstance(self.jitter_augment, bool) or not isinstance(self.jitter_augment, (int, float)) \
-                or not 0.0 <= self.jitter_augment <= 1.0:
-            raise ValueError(f"train.jitter_augment must be a probability in [0, 1], got {self.jitter_augment!r}")
         for name in ("jitter_min_std", "jitter_max_std"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
@@ -105,10 +105,6 @@ class TrainConfig(PlainDict):
         if self.jitter_min_std > self.jitter_max_std:
             raise ValueError(f"train.jitter_min_std ({self.jitter_min_std}) must be <= train.jitter_max_std "
                              f"({self.jitter_max_std})")
-        if self.jitter_augment > 0 and self.loss != "rollout":
-            raise ValueError("train.jitter_augment > 0 needs train.loss=rollout (the `improved` recipe's training)")
-        if self.overlay_augment > 0 and self.loss != "rollout":
-            raise ValueError("train.overlay_augment > 0 needs train.loss=rollout (the `improved` recipe's training)")
         if self.scale_augment > 1.0 and self.loss != "rollout":
             raise ValueError("train.scale_augment > 1 needs train.loss=rollout (the `improved` recipe's training)")
         if self.collision_margin is not None and (

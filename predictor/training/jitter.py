@@ -2,19 +2,19 @@
 
 Why: the recordings were annotated two ways. The UCY scenes (UNIV, ZARA) are splines sampled every 0.4 s, so a
 walker's last observed step is an excellent velocity estimate; the BIWI scenes (ETH, HOTEL) were clicked frame by
-frame, and their positions jitter by about 1.5 cm (the lag-one correlation of successive changes of step is -0.4
-there, as for white noise, against +0.25 on UCY; the median second difference of the observed positions is 0.04
-m on the BIWI recordings' training parts against under 0.01 m on UCY's). A leave-one-scene-out fold that tests
-on ETH or HOTEL trains almost only on UCY walkers (over 97 % of either fold's training trajectories), so the model learns that the last
-step is the velocity, and on HOTEL's slow walkers a least-squares line through the eight observed points beats both
-constant velocity and the model (``results/social/README.md``, "Annotation noise"). Jittering some training
-windows teaches the model to smooth a noisy track and to trust a clean one.
+frame, and their positions jitter by about 1.5 cm (the lag-one correlation of successive changes of step is -0.24
+to -0.41 there, near white noise's -0.5, against +0.22 to +0.26 on UCY; the median second difference of the
+observed positions is 0.04-0.08 m on BIWI against under 0.02 m on UCY). A leave-one-scene-out fold that tests on
+ETH or HOTEL trains almost only on UCY walkers (over 97 % of either fold's training trajectories), so the model
+learns that the last step is the velocity, and on HOTEL's slow walkers a least-squares line through the eight
+observed points beats both constant velocity and the model (``results/social/README.md``, "Annotation noise").
+Jittering some training windows is meant to teach the model to smooth a noisy track and to trust a clean one.
 
 How: with probability ``probability`` a window's observed frames (every walker of it, every observed frame) get
 independent Gaussian noise per axis whose standard deviation is drawn uniformly from [``min_std``, ``max_std``]
-metres for that window (``min_std`` = ``max_std``: one level, which the model can tell from a clean track; from 0
-up, some jittered windows look clean and the model learns to distrust every observed speed); the future frames, which are the targets, are never touched. Training only: nothing here runs at
-validation or test time.
+metres for that window (``min_std`` = ``max_std``: one level); the future frames, which are the targets, are never
+touched. Training only: nothing here runs at validation or test time. Measured on ETH/UCY (seed 1, five folds) it
+helps ETH and HOTEL and costs UNIV and ZARA as much, so the recipe keeps it off.
 """
 
 from __future__ import annotations

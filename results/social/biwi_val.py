@@ -45,7 +45,8 @@ def main() -> None:
     totals: dict[str, list[np.ndarray]] = {"biwi": [], "ucy": []}
     for seed in args.seeds.split(","):
         for fold in args.folds.split(","):
-            paths = [RUNS / cell / f"{fold}_seed{seed}" / "checkpoints" / "best.pt" for cell in (args.cell, args.control)]
+            paths = [RUNS / cell / f"{fold}_seed{seed}" / "checkpoints" / "best.pt"
+                     for cell in (args.cell, args.control)]
             if not all(p.exists() for p in paths):
                 print(f"{fold} {seed}: not landed ({', '.join(str(p) for p in paths if not p.exists())})")
                 continue
