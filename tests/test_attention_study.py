@@ -263,6 +263,15 @@ def test_the_hinge_margin_and_the_fde_term_are_variants_of_their_own() -> None:
     assert label(collision_weight=1.0, fde_weight=0.5) == "motion + collision 1 + fde 0.5 + finetuned"
 
 
+def test_the_roughness_input_is_a_variant_of_its_own() -> None:
+    """``predictor.track_roughness`` tags its runs, so the cell that adds it pairs with the one without it."""
+    config = {"predictor": {"social_motion": True, "finetune_scorer": True, "track_roughness": True},
+              "train": {"collision_weight": 1.0, "jitter_augment": 0.5}}
+    assert variant_label({"config": config}) == "motion + roughness + collision 1 + jitter 0.5 (0-3 cm) + finetuned"
+    config["predictor"]["track_roughness"] = False
+    assert variant_label({"config": config}) == "motion + collision 1 + jitter 0.5 (0-3 cm) + finetuned"
+
+
 def test_each_mechanism_is_paired_with_the_variant_without_it() -> None:
     """Issue 22's ablation: ``motion + collision 1 + nce 0.1`` against ``motion + collision 1`` (one tag fewer), same
     fusion and scorer; never against a variant that differs by two mechanisms, or by another fusion."""

@@ -77,12 +77,14 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     (``train.collision_margin``), ``fde <w>`` (``train.fde_weight``), ``grid <s> m``
     (``predictor.neighborhood_size`` other than the default), ``nce <w>`` (``train.contrast_weight``), ``scale <s>``
     (``train.scale_augment``), ``overlay <p>`` (``train.overlay_augment``), ``jitter <p> (<std> cm)``
-    (``train.jitter_augment``, ``jitter_min_std`` - ``jitter_max_std``), ``<n> epochs`` (``train.epochs`` other than the
-    improved recipe's 6), ``mean pool`` (``predictor.pooling=mean``), ``finetuned`` (``predictor.finetune_scorer``:
-    the scorer trained end to end from the weights its ``scorer`` names); [] for none of them."""
+    (``train.jitter_augment``, ``jitter_min_std`` - ``jitter_max_std``), ``roughness``
+    (``predictor.track_roughness``), ``<n> epochs`` (``train.epochs`` other than the improved recipe's 6), ``mean
+    pool`` (``predictor.pooling=mean``), ``finetuned`` (``predictor.finetune_scorer``: the scorer trained end to end
+    from the weights its ``scorer`` names); [] for none of them."""
     config = record.get("config") or {}
     predictor = config.get("predictor") or {}
     tags = ["motion"] if predictor.get("social_motion") else []
+    tags += ["roughness"] if predictor.get("track_roughness") else []
     weight = float((config.get("train") or {}).get("collision_weight") or 0.0)
     tags += [f"collision {weight:g}"] if weight > 0 else []
     train = config.get("train") or {}

@@ -177,8 +177,21 @@ def _frames(model: SocialLSTM, velocities: Tensor, headings: Tensor) -> Tensor:
     return frame_axes(velocities, headings, FRAME_SPEED_EPS)[0].to(velocities.dtype)
 
 
+def observed_roughness(obs: Tensor, dt: float) -> Tensor:
+    """RMS acceleration (N,) in m/s^2 of each row's observed track (N, T, 2): sqrt(mean |x_t+1 - 2 x_t + x_t-1|^2)
+    / dt^2, from observed frames only (0 for fewer than 3). Rotation and reflection invariant. Why: annotation
+    noise of std s per axis adds about sqrt(12) s / dt^2 to it (BIWI's clicked tracks, ~1.5 cm, against UCY's
+    splines; results/social/README.md, "Annotation noise"), so a model that reads it can tell when the last
+    observed step is not to be trusted instead of distrusting every track."""
+    if obs.shape[1] < 3:
+        return obs.new_zeros(obs.shape[0])
+    acc = obs[:, 2:] - 2.0 * obs[:, 1:-1] + obs[:, :-2]
+    return torch.sqrt((acc**2).sum(-1).mean(1)) / dt**2
+
+
 def _step(model: SocialLSTM, d: Tensor, pos: Tensor, frames: Tensor, state: tuple[Tensor, Tensor],
-          pairs: PairIndex, attention: Tensor | None) -> tuple[Tensor, tuple[Tensor, Tensor]]:
+          pairs: PairIndex, attention: Tensor | None,
+          roughness: Tensor | None = None) -> tuple[Tensor, tuple[Tensor, Tensor]]:
     """One LSTM step with the displacement and the social grid in each target's frame (and, with
     ``social_motion``, each neighbour's exact offset and relative displacement in that frame, with gradient:
     a prediction that walks into a neighbour is seen, and a loss on it reaches the neighbour's path)."""
@@ -192,7 +205,7 @@ def _step(model: SocialLSTM, d: Tensor, pos: Tensor, frames: Tensor, state: tupl
         # snap to GRID_SNAP metres before the floor: a neighbour exactly on a cell border (walking exactly in line
         # with the target, common in interpolated annotations) would otherwise change cell under a rotation
         cells = grid_cells_from_offsets(torch.round(offsets.detach() / GRID_SNAP) * GRID_SNAP, pairs, model.config)
-    return model.step(to_local(d, frames), pos, state, pairs, attention, cells, motion)
+    return model.step(to_local(d, frames), pos, state, pairs, attention, cells, motion, roughness)
 
 
 @dataclass
@@ -257,6 +270,7 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
     disp[:, 1:] = x[:, 1:] - x[:, :-1]
     vel = disp / dt
     init = initial_headings(x, pairs_k, dt)
+    roughness = observed_roughness(x, dt) if cfg.track_roughness else None  # rows; constant over the rollout
     every = torch.ones(obs_len, rows, dtype=torch.bool, device=dev)
     heading = last_headings(vel.transpose(0, 1), every, FRAME_SPEED_EPS, initial=init).to(dtype)  # (T0, rows)
     frames_obs = _frames(model, vel.transpose(0, 1), heading)  # (T0, rows, 2, 2)
@@ -293,7 +307,7 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
     out = None
     for t in range(1, obs_len):
         out, state = _step(model, disp[:, t], x[:, t], frames_obs[t], state, pairs_k,
-                           (crowd_steps if crowd else att_steps)[t] if use_att else None)
+                           (crowd_steps if crowd else att_steps)[t] if use_att else None, roughness)
     assert out is not None
     encoding = Encoding(hidden=state[0][:N], to_world=(Q @ frames_obs[-1])[:N], last=x_w[:N, -1],
                         step=torch.where(still[:N, None], torch.zeros_like(x_w[:N, -1]), x_w[:N, -1] - x_w[:N, -2]),
@@ -356,7 +370,7 @@ def local_rollout(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scorer
                 head_steps.append(fr.headings[:W])
                 if inspect:
                     feats.append(scorer_features(scorer, fr))
-        out, state = _step(model, d_c, new_c, cur_frames, state, pairs_k, att)
+        out, state = _step(model, d_c, new_c, cur_frames, state, pairs_k, att, roughness)
         last = new_c
     predictions = torch.stack(preds, dim=1)
     covs = world_covariances(steps, copies, N)  # all steps at once: fewer, bigger ops than one per step

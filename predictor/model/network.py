@@ -100,13 +100,17 @@ class ModelConfig(PlainDict):
     crowd_dim: int = 50  # fusion=crowd: the width of the scorer's crowd embedding sum_j w_ij h_ij (its mlp2's last)
     finetune_scorer: bool = False  # the model owns a copy of the scorer and trains it end to end (frame=local,
     #                                fusion embed | weighted | crowd); its checkpoint carries the tuned weights
+    track_roughness: bool = False  # each step's input also carries the RMS acceleration of the target's own observed
+    #                                track (m/s^2; predictor.model.improved.observed_roughness): how far its observed
+    #                                steps can be trusted (clicked tracks jitter, splines do not; frame=local)
 
     def __post_init__(self) -> None:
         if self.fusion not in FUSIONS:
             raise ValueError(f"predictor.fusion must be one of {FUSIONS}, got {self.fusion!r}")
         if self.frame not in FRAMES:
             raise ValueError(f"predictor.frame must be one of {FRAMES}, got {self.frame!r}")
-        for name in ("cv_residual", "reflect_average", "mode_scale", "social_motion", "finetune_scorer"):
+        for name in ("cv_residual", "reflect_average", "mode_scale", "social_motion", "finetune_scorer",
+                     "track_roughness"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"predictor.{name} must be true or false, got {getattr(self, name)!r}")
         if isinstance(self.still_speed, bool) or not isinstance(self.still_speed, (int, float)) \
@@ -144,6 +148,8 @@ class ModelConfig(PlainDict):
                              f"and a fusion that reads the scorer, got frame={self.frame!r}, fusion={self.fusion!r}")
         if self.social_motion and self.frame != "local":
             raise ValueError("predictor.social_motion=true needs predictor.frame=local (the `improved` recipe)")
+        if self.track_roughness and self.frame != "local":
+            raise ValueError("predictor.track_roughness=true needs predictor.frame=local (the `improved` recipe)")
         if self.reflect_average and self.frame != "local":
             raise ValueError("predictor.reflect_average=true needs predictor.frame=local")
         for name in ("embedding_dim", "hidden_dim", "grid_size"):
@@ -354,7 +360,7 @@ class SocialLSTM(nn.Module):
         super().__init__()
         self.config = config = config or ModelConfig()
         E, H, G2 = config.embedding_dim, config.hidden_dim, config.grid_size**2
-        self.position_embedding = nn.Linear(2, E)
+        self.position_embedding = nn.Linear(3 if config.track_roughness else 2, E)  # (dx, dy[, roughness])
         self.hidden_embedding = nn.Linear(H, E)
         self.social_embedding = nn.Linear(G2 * E, E)
         n_parts = 2
@@ -420,12 +426,14 @@ class SocialLSTM(nn.Module):
         attention: Tensor | None = None,
         cells: tuple[Tensor, Tensor] | None = None,
         motion: Tensor | None = None,
+        roughness: Tensor | None = None,
     ) -> tuple[Tensor, tuple[Tensor, Tensor]]:
         """One frame: displacement (N, 2) into this frame, positions (N, 2) at this frame,
         attention (E,) weights a_ij of this frame (required unless fusion is 'none'; with fusion=crowd, each
         target's crowd embedding (N, crowd_dim) instead),
         cells = precomputed :func:`grid_cells` of ``positions``, motion (E, 4) each pair's offset and relative
-        displacement in the target's frame (required with ``social_motion``). Returns raw output (N, 5), new state.
+        displacement in the target's frame (required with ``social_motion``), roughness (N,) the RMS acceleration
+        of each target's observed track (required with ``track_roughness``). Returns raw output (N, 5), new state.
         """
         cfg = self.config
         h, c = state
@@ -434,6 +442,10 @@ class SocialLSTM(nn.Module):
             raise ValueError(f"predictor.fusion={cfg.fusion!r} needs attention weights")
         if cfg.social_motion and motion is None:
             raise ValueError("predictor.social_motion=true needs each pair's motion (offset, relative displacement)")
+        if cfg.track_roughness:
+            if roughness is None or roughness.shape != (N,):
+                raise ValueError(f"predictor.track_roughness=true needs each target's roughness, shape {(N,)}")
+            displacement = torch.cat((displacement, roughness.to(displacement.dtype)[:, None]), dim=-1)
         inside, index = cells if cells is not None else grid_cells(positions, pairs, cfg)
         sel = torch.nonzero(inside).squeeze(-1)
         # index_select, not t[sel]: the same gather, several times faster on these 1-D row indices
