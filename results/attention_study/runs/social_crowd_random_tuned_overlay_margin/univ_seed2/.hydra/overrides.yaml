@@ -1,0 +1,7 @@
+- seed=2
+- study=social_crowd_random_tuned_overlay_margin
+- data.fold=univ
+- train.num_threads=1
+- train.progress_bar=False
+- eval.plots=False
+- resume=True
