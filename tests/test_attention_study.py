@@ -43,7 +43,9 @@ CELLS = {"improved_none": ("improved", "none", "trained"), "improved_embed": ("i
          "social_embed_meanpool": ("improved", "embed", "trained"), "social_none_nce": ("improved", "none", "trained"),
          "social_crowd": ("improved", "crowd", "trained"), "social_crowd_random": ("improved", "crowd", "random"),
          "social_crowd_tuned": ("improved", "crowd", "trained"),
-         "social_crowd_random_tuned": ("improved", "crowd", "random")}
+         "social_crowd_random_tuned": ("improved", "crowd", "random"),
+         "social_crowd_tuned_overlay_margin_rough": ("improved", "crowd", "trained"),
+         "social_crowd_tuned_overlay_margin_jitter_rough": ("improved", "crowd", "trained")}
 
 
 # ---------------------------------------------------------------- distance scorer
@@ -116,6 +118,7 @@ def test_each_study_cell_sets_recipe_fusion_and_scorer(cell: str) -> None:
     # the cells of issue 22's re-run keep the recipe's mechanisms; the earlier cells ran without them
     social = cell.startswith("social_")
     assert settings.model.social_motion == social and (settings.train.collision_weight > 0) == social
+    assert settings.model.track_roughness == cell.endswith("_rough")
     if fusion == "none":
         assert settings.build_scorer() is None and settings.scorer_label is None
     elif kind == "trained":
