@@ -48,7 +48,8 @@ CELLS = {"improved_none": ("improved", "none", "trained"), "improved_embed": ("i
          "social_crowd_tuned_overlay_margin_jitter_rough": ("improved", "crowd", "trained"),
          "social_crowd_tuned_overlay_margin_jitter15_rough": ("improved", "crowd", "trained"),
          "social_crowd_tuned_overlay1_margin": ("improved", "crowd", "trained"),
-         "social_crowd_tuned_overlay_margin_meanpool": ("improved", "crowd", "trained")}
+         "social_crowd_tuned_overlay_margin_meanpool": ("improved", "crowd", "trained"),
+         "social_crowd_tuned_overlay_margin_ema": ("improved", "crowd", "trained")}
 
 
 # ---------------------------------------------------------------- distance scorer

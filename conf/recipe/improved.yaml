@@ -46,6 +46,8 @@ train:
   #                           training/jitter.py: BIWI's clicked tracks jitter, UCY's splines do not; results/social/
   jitter_min_std: 0.0       # README.md, "Annotation noise"): its standard deviation in metres, drawn from [min, max]
   jitter_max_std: 0.03      # per window
+  ema_decay: 0.0            # > 0: validation and best.pt use a moving average of the weights (per optimizer step;
+  #                           predictor/training/loop.py; results/social/README.md, "Weight averaging")
   augment: reflect          # with mirror_in_training=false: one copy on randomly mirrored scenes
   mirror_in_training: false # half the training cost; validation and test use the mirror average
   patience: 0

@@ -79,7 +79,7 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     (``train.scale_augment``), ``overlay <p>`` (``train.overlay_augment``), ``jitter <p> (<std> cm)``
     (``train.jitter_augment``, ``jitter_min_std`` - ``jitter_max_std``), ``roughness``
     (``predictor.track_roughness``), ``<n> epochs`` (``train.epochs`` other than the improved recipe's 6), ``mean
-    pool`` (``predictor.pooling=mean``), ``finetuned`` (``predictor.finetune_scorer``: the scorer trained end to end
+    pool`` (``predictor.pooling=mean``), ``ema <d>`` (``train.ema_decay``), ``finetuned`` (``predictor.finetune_scorer``: the scorer trained end to end
     from the weights its ``scorer`` names); [] for none of them."""
     config = record.get("config") or {}
     predictor = config.get("predictor") or {}
@@ -107,6 +107,8 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     tags += [f"{int(epochs)} epochs"] if record.get("recipe") == "improved" and epochs is not None \
         and int(epochs) != IMPROVED_EPOCHS else []
     tags += ["mean pool"] if predictor.get("pooling") == "mean" else []
+    ema = float(train.get("ema_decay") or 0.0)
+    tags += [f"ema {ema:g}"] if ema > 0 else []
     tags += ["finetuned"] if predictor.get("finetune_scorer") else []
     side = predictor.get("neighborhood_size")
     return tags + ([f"grid {float(side):g} m"] if side is not None and float(side) != DEFAULT_GRID_SIDE else [])

@@ -64,6 +64,8 @@ class TrainConfig(PlainDict):
     #                              (predictor.training.jitter; 0 = off, the rollout recipe only)
     jitter_min_std: float = 0.0  # metres: that noise's standard deviation is drawn from [min, max] per window
     jitter_max_std: float = 0.03
+    ema_decay: float = 0.0  # in [0, 1): validation, best.pt and the shipped model use an exponential moving average
+    #                         of the weights (decay per optimizer step; 0 = off, the trained weights themselves)
     patience: int = 0  # stop after this many epochs without a better validation ADE (0 = never)
     mirror_in_training: bool = True  # False: train one copy (not the mirror average) on randomly reflected
     #                                  scenes, half the cost; validation and test still average (the model's setting)
@@ -105,6 +107,9 @@ class TrainConfig(PlainDict):
         if self.jitter_min_std > self.jitter_max_std:
             raise ValueError(f"train.jitter_min_std ({self.jitter_min_std}) must be <= train.jitter_max_std "
                              f"({self.jitter_max_std})")
+        if isinstance(self.ema_decay, bool) or not isinstance(self.ema_decay, (int, float)) \
+                or not 0.0 <= self.ema_decay < 1.0:
+            raise ValueError(f"train.ema_decay must be a number in [0, 1), got {self.ema_decay!r}")
         if self.scale_augment > 1.0 and self.loss != "rollout":
             raise ValueError("train.scale_augment > 1 needs train.loss=rollout (the `improved` recipe's training)")
         if self.collision_margin is not None and (

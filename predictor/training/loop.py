@@ -8,6 +8,10 @@
   which calls the scorer inside, on batches of similar-sized windows.
 * Validation is the deterministic rollout's ADE on the validation split (time-split parts of the training
   scenes, never the test scene); ``best.pt`` is the epoch with the lowest validation ADE.
+* ``train.ema_decay`` > 0: an exponential moving average of the weights (torch's ``AveragedModel``, updated after
+  every optimizer step) is what validation scores and what ``model`` in the checkpoints holds; the trained weights
+  themselves travel as ``trained_model`` so that a resumed run goes on training them. Why: the iterate after the
+  last step of an epoch carries that step's noise, the average over the last few hundred steps less of it.
 * Checkpoints (:mod:`predictor.training.checkpoint`) are written atomically every epoch; ``metrics.csv``
   is rewritten from the checkpoint's history on resume, so a crash never duplicates rows.
 * RMSprop warm-up: torch's RMSprop starts its running mean square at 0, so its first steps move
@@ -173,6 +177,9 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
     model = build_model(model_cfg, device)
     if model_cfg.finetune_scorer:  # before the optimizer: the scorer's weights are the model's now
         attach_scorer_copy(model, scorer)
+    averaged = None if not train_cfg.ema_decay else torch.optim.swa_utils.AveragedModel(
+        model, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(float(train_cfg.ema_decay)), use_buffers=True)
+    evaluated = model if averaged is None else averaged.module  # the weights validation scores and best.pt keeps
     if train_cfg.optimizer == "adamw":
         opt = torch.optim.AdamW(model.parameters(), lr=train_cfg.lr, weight_decay=train_cfg.weight_decay)
     else:
@@ -190,7 +197,14 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                              f"not {model_cfg.to_dict()}")
         if ckpt.get("scorer_fingerprint") != fingerprint:
             raise ValueError(f"resume: {last_path} was trained with another scorer")
-        model.load_state_dict(ckpt["model"])
+        if ("trained_model" in ckpt) != (averaged is not None):
+            raise ValueError(f"resume: {last_path} was trained with"
+                             f"{'' if 'trained_model' in ckpt else 'out'} train.ema_decay, this run "
+                             f"{'has' if averaged is not None else 'has not'} it")
+        model.load_state_dict(ckpt.get("trained_model", ckpt["model"]))
+        if averaged is not None:
+            averaged.module.load_state_dict(ckpt["model"])
+            averaged.n_averaged.fill_(int(ckpt["ema_updates"]))
         opt.load_state_dict(ckpt["optimizer"])
         sched.load_state_dict(ckpt["scheduler"])
         set_rng_state(ckpt["rng"])
@@ -213,11 +227,13 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
 
     def checkpoint(epoch: int) -> dict[str, Any]:
         return {"format_version": CHECKPOINT_VERSION, "model_config": model_cfg.to_dict(),
-                "train_config": train_cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
+                "train_config": train_cfg.to_dict(), "model": evaluated.state_dict(), "optimizer": opt.state_dict(),
                 "scheduler": sched.state_dict(), "epoch": epoch, "history": history, "rng": rng_state(),
                 "best_val_ade": best_ade, "scorer_fingerprint": fingerprint,
                 "scorer_source": getattr(scorer, "source", None) if fingerprint is not None else None,
-                **scorer_network_entry(model)}
+                **scorer_network_entry(model),
+                **({} if averaged is None else {"trained_model": model.state_dict(),
+                                                "ema_updates": int(averaged.n_averaged)})}
 
     F = train_cfg.loss_from_frame
     for epoch in range(start_epoch, train_cfg.epochs):
@@ -280,11 +296,13 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
                     f"{last_path if last_path.exists() else '(none yet)'}")
             opt.step()
             sched.step()
+            if averaged is not None:
+                averaged.update_parameters(model)
             n = pos.shape[0] * (pos.shape[1] - F)
             total += float(loss.detach()) * n
             count += n
         train_loss = total / max(count, 1)
-        det, _ = predict(model, val_set, scorer, train_cfg.eval_batch_windows, train_cfg.eval_max_pairs, 0,
+        det, _ = predict(evaluated, val_set, scorer, train_cfg.eval_batch_windows, train_cfg.eval_max_pairs, 0,
                          device=device)
         truth = val_set.positions[:, val_set.obs_len:]
         val_ade, val_fde = metrics.ade(det, truth), metrics.fde(det, truth)
@@ -292,7 +310,7 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
         if stepwise:  # the mean part of the rollout loss, on the deterministic validation rollout
             val_loss = val_ade + train_cfg.fde_weight * val_fde
         else:
-            val_loss = teacher_forced_loss(model, val_set, val_att, train_cfg.eval_batch_windows, F, device)
+            val_loss = teacher_forced_loss(evaluated, val_set, val_att, train_cfg.eval_batch_windows, F, device)
         record = {"epoch": epoch + 1, "train_loss": train_loss, "val_loss": val_loss,
                   "val_ade": val_ade, "val_fde": val_fde, "val_col": val_col, "seconds": time.perf_counter() - t0}
         if train_cfg.overlay_augment > 0:  # how many pairs of windows trained as one scene (and were too close)
