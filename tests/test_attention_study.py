@@ -49,7 +49,9 @@ CELLS = {"improved_none": ("improved", "none", "trained"), "improved_embed": ("i
          "social_crowd_tuned_overlay_margin_jitter15_rough": ("improved", "crowd", "trained"),
          "social_crowd_tuned_overlay1_margin": ("improved", "crowd", "trained"),
          "social_crowd_tuned_overlay_margin_meanpool": ("improved", "crowd", "trained"),
-         "social_crowd_tuned_overlay_margin_ema": ("improved", "crowd", "trained")}
+         "social_crowd_tuned_overlay_margin_ema": ("improved", "crowd", "trained"),
+         "social_crowd_tuned_overlay_margin_h256": ("improved", "crowd", "trained"),
+         "social_crowd_tuned_overlay_margin_batch8": ("improved", "crowd", "trained")}
 
 
 # ---------------------------------------------------------------- distance scorer
@@ -277,6 +279,19 @@ def test_the_roughness_input_is_a_variant_of_its_own() -> None:
     assert variant_label({"config": config}) == "motion + roughness + collision 1 + jitter 0.5 (0-3 cm) + finetuned"
     config["predictor"]["track_roughness"] = False
     assert variant_label({"config": config}) == "motion + collision 1 + jitter 0.5 (0-3 cm) + finetuned"
+
+
+def test_weight_averaging_capacity_and_batch_are_variants_of_their_own() -> None:
+    """``train.ema_decay``, ``predictor.hidden_dim`` and ``train.batch_windows`` tag their runs only when they differ
+    from the recipe's (off, 128, 16), so each cell pairs with the shipped recipe's runs."""
+    def label(predictor: dict, train: dict, recipe: str = "improved") -> str:
+        return variant_label({"recipe": recipe, "config": {"predictor": {"finetune_scorer": True, **predictor},
+                                                           "train": train}})
+
+    assert label({}, {"ema_decay": 0.0, "batch_windows": 16}) == "finetuned"
+    assert label({"hidden_dim": 128}, {"ema_decay": 0.995}) == "ema 0.995 + finetuned"
+    assert label({"hidden_dim": 256}, {"batch_windows": 8}) == "hidden 256 + batch 8 + finetuned"
+    assert label({}, {"batch_windows": 8}, recipe="paper") == "finetuned"  # the paper recipe has its own batch
 
 
 def test_each_mechanism_is_paired_with_the_variant_without_it() -> None:

@@ -54,6 +54,8 @@ COMPARISONS = [
 ]
 METRICS = ("ade", "fde", "ade_interacting", "col_pred")  # the paired differences
 DEFAULT_GRID_SIDE = 4.0  # metres: conf/predictor/social_lstm.yaml's neighborhood_size (a run's tag names another)
+DEFAULT_HIDDEN = 128  # conf/predictor/social_lstm.yaml's hidden_dim
+IMPROVED_BATCH_WINDOWS = 16  # conf/recipe/improved.yaml's train.batch_windows
 IMPROVED_EPOCHS = 6  # conf/recipe/improved.yaml's train.epochs (a run of that recipe with other epochs is tagged)
 
 
@@ -79,7 +81,9 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     (``train.scale_augment``), ``overlay <p>`` (``train.overlay_augment``), ``jitter <p> (<std> cm)``
     (``train.jitter_augment``, ``jitter_min_std`` - ``jitter_max_std``), ``roughness``
     (``predictor.track_roughness``), ``<n> epochs`` (``train.epochs`` other than the improved recipe's 6), ``mean
-    pool`` (``predictor.pooling=mean``), ``ema <d>`` (``train.ema_decay``), ``finetuned`` (``predictor.finetune_scorer``: the scorer trained end to end
+    pool`` (``predictor.pooling=mean``), ``ema <d>`` (``train.ema_decay``), ``hidden <n>``
+    (``predictor.hidden_dim`` other than 128), ``batch <n>`` (``train.batch_windows`` other than the improved recipe's
+    16), ``finetuned`` (``predictor.finetune_scorer``: the scorer trained end to end
     from the weights its ``scorer`` names); [] for none of them."""
     config = record.get("config") or {}
     predictor = config.get("predictor") or {}
@@ -109,6 +113,11 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     tags += ["mean pool"] if predictor.get("pooling") == "mean" else []
     ema = float(train.get("ema_decay") or 0.0)
     tags += [f"ema {ema:g}"] if ema > 0 else []
+    hidden = predictor.get("hidden_dim")
+    tags += [f"hidden {int(hidden)}"] if hidden is not None and int(hidden) != DEFAULT_HIDDEN else []
+    batch = train.get("batch_windows")
+    tags += [f"batch {int(batch)}"] if record.get("recipe") == "improved" and batch is not None \
+        and int(batch) != IMPROVED_BATCH_WINDOWS else []
     tags += ["finetuned"] if predictor.get("finetune_scorer") else []
     side = predictor.get("neighborhood_size")
     return tags + ([f"grid {float(side):g} m"] if side is not None and float(side) != DEFAULT_GRID_SIDE else [])
