@@ -46,8 +46,8 @@ def main() -> None:
             cv = baselines.constant_velocity(obs, windows.pred_len)
             step = obs[:, -1] - obs[:, -2]
             speed = np.linalg.norm(step, axis=-1) / float(windows.dt)
-            rows = [(f"all moving", speed > MOVING)] + [(f"{lo:g}-{hi:g}", (speed > max(lo, MOVING)) & (speed <= hi))
-                                                        for lo, hi in BANDS]
+            rows = [("all moving", speed > MOVING)] + [(f"{lo:g}-{hi:g}", (speed > max(lo, MOVING)) & (speed <= hi))
+                                                       for lo, hi in BANDS]
             for band, mask in rows:
                 if mask.sum() < 5:
                     continue
