@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import numpy as np
+import pytest
 
 from predictor.data.eth_ucy import WindowSet
 
@@ -50,3 +54,24 @@ def train_tiny_crowd_models(run_root, runs: int = 2, **train_options) -> list[li
     cfg = TrainConfig(epochs=2, batch_windows=4, seed=5, num_threads=1, attention_cache_dir=None, eval_batch_windows=8,
                       optimizer="adamw", loss="rollout", collision_weight=1.0, **train_options)
     return [train(model_cfg, cfg, train_set, val_set, random_scorer(1), run_root / f"run{k}") for k in range(runs)]
+
+
+def assert_resumes_identically(model_cfg: Any, train_cfg: Any, train_set: WindowSet, val_set: WindowSet,
+                               run_dir: Path) -> None:
+    """Trains uninterrupted (``run_dir/full``) and again killed after epoch 1 and resumed (``run_dir/part``):
+    the two histories must agree epoch by epoch. Both runs' files stay for the caller's further checks."""
+    from predictor.training.loop import train
+
+    full = train(model_cfg, train_cfg, train_set, val_set, None, run_dir / "full")
+
+    def crash(record: dict) -> None:
+        if record.get("epoch") == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(model_cfg, train_cfg, train_set, val_set, None, run_dir / "part", logger=crash)
+    resumed = train(model_cfg, train_cfg, train_set, val_set, None, run_dir / "part", resume=True)
+    assert [h["epoch"] for h in resumed] == list(range(1, train_cfg.epochs + 1))
+    for a, b in zip(full, resumed):
+        for k in ("train_loss", "val_ade", "val_fde"):
+            assert a[k] == pytest.approx(b[k], rel=1e-6, abs=1e-7), (a["epoch"], k)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 import torch
-from _stage2_synth import synthetic_windows
+from _stage2_synth import assert_resumes_identically, synthetic_windows
 
 from predictor.model.network import ModelConfig
 from predictor.training.checkpoint import load_checkpoint
@@ -70,20 +70,7 @@ def test_without_ema_the_checkpoint_is_as_before(tmp_path, sets) -> None:
 def test_ema_training_resumes_identically_after_a_crash(tmp_path, sets) -> None:
     train_set, val_set = sets
     mcfg = ModelConfig(fusion="none", dropout=0.1, **IMPROVED)
-    cfg = _config(ema_decay=0.8)
-    full = train(mcfg, cfg, train_set, val_set, None, tmp_path / "full")
-
-    def crash(record):
-        if record.get("epoch") == 1:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        train(mcfg, cfg, train_set, val_set, None, tmp_path / "part", logger=crash)
-    resumed = train(mcfg, cfg, train_set, val_set, None, tmp_path / "part", resume=True)
-    assert [h["epoch"] for h in resumed] == [1, 2, 3]
-    for a, b in zip(full, resumed):
-        for k in ("train_loss", "val_ade", "val_fde"):
-            assert a[k] == pytest.approx(b[k], rel=1e-6, abs=1e-7), (a["epoch"], k)
+    assert_resumes_identically(mcfg, _config(ema_decay=0.8), train_set, val_set, tmp_path)
     _, one = load_checkpoint(tmp_path / "full" / "checkpoints" / "last.pt")
     _, two = load_checkpoint(tmp_path / "part" / "checkpoints" / "last.pt")
     assert one["ema_updates"] == two["ema_updates"]

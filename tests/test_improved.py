@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from _stage2_synth import synthetic_windows
+from _stage2_synth import assert_resumes_identically, synthetic_windows
 
 from attention_rl.scorer import load_scorer, random_scorer
 from predictor.data.eth_ucy import DataConfig, load_split, resolve_data_root
@@ -299,20 +299,7 @@ def test_improved_training_resumes_identically_after_a_crash(tmp_path):
     cfg = TrainConfig(epochs=3, batch_windows=2, seed=1, num_threads=1, attention_cache_dir=None,
                       optimizer="adamw", lr=0.003, schedule="cosine", warmup_steps=2, loss="rollout",
                       augment="reflect", mirror_in_training=False)
-    mcfg = ModelConfig(fusion="none", dropout=0.1, **IMPROVED)
-    full = train(mcfg, cfg, train_set, val_set, None, tmp_path / "full")
-
-    def crash(record):
-        if record.get("epoch") == 1:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        train(mcfg, cfg, train_set, val_set, None, tmp_path / "part", logger=crash)
-    resumed = train(mcfg, cfg, train_set, val_set, None, tmp_path / "part", resume=True)
-    assert [h["epoch"] for h in resumed] == [1, 2, 3]
-    for a, b in zip(full, resumed):
-        for k in ("train_loss", "val_ade", "val_fde"):
-            assert a[k] == pytest.approx(b[k], rel=1e-6, abs=1e-7), (a["epoch"], k)
+    assert_resumes_identically(ModelConfig(fusion="none", dropout=0.1, **IMPROVED), cfg, train_set, val_set, tmp_path)
 
 
 def test_trajectory_samples_are_one_rollout_plus_correlated_draws():
