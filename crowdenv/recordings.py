@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from crowdenv.trajectory_files import read_trajectory_file, resolve_data_root
+from crowdenv.trajectory_files import read_trajectory_file, resolve_data_root, row_grid
 
 REPLAY_MODES = ("replay", "react")
 EGO_KINDS = ("robot", "pedestrian")
@@ -130,8 +130,7 @@ def load_recording(name: str, data_root: str | None = None) -> Recording:
     if not path.exists():
         raise FileNotFoundError(f"replay recording {name}: {path} does not exist")
     table = read_trajectory_file(path)
-    step = int(table.attrs["frame_step"])
-    frame = ((table["frame"].to_numpy() - table["frame"].min()) // step).astype(np.int64)
+    frame = row_grid(table["frame"].to_numpy(), table.attrs["frame_step"])[0]
     peds, ped_index = np.unique(table["ped"].to_numpy(), return_inverse=True)
     positions = np.full((int(frame.max()) + 1, len(peds), 2), np.nan)
     positions[frame, ped_index, 0] = table["x"].to_numpy()

@@ -98,13 +98,15 @@ def _bad_value_message(text: str, column: str, value: float) -> str:
 
 
 def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None,
-                         delimiter: str | None = None, unknown: str | None = None) -> pd.DataFrame:
+                         delimiter: str | None = None, unknown: str | None = None,
+                         check_grid: bool = True) -> pd.DataFrame:
     """Read and validate a ``frame ped x y`` file: columns frame, ped (int64), x, y (float64) sorted by
     (frame, ped) and ``row`` (the file's line, for messages); ``attrs`` has ``frame_step`` (the most common
     gap between frame ids), ``frame_origin`` and a ``report``. ``delimiter``: None (whitespace, no header:
     ETH/UCY), ``auto``, ``tab``, ``space``, ``whitespace``, ``comma`` or one character, and then a
     ``frame,ped,x,y`` first line is a header. ``unknown="?"`` (TrajNet test files): a row whose x and y are
-    both ``?`` is kept with NaN positions and ``known`` False; every other check still applies to it."""
+    both ``?`` is kept with NaN positions and ``known`` False; every other check still applies to it.
+    ``check_grid=False`` (for resampling, which works on times) accepts frame ids on no grid."""
     if unknown not in (None, "?"):
         raise ValueError(f"unknown={unknown!r} must be None or '?'")
     path = Path(path)
@@ -195,27 +197,57 @@ def read_trajectory_file(path: str | os.PathLike, frame_step: int | None = None,
                             f"differs from data.frame_step={frame_step}")
     step = frame_step if frame_step is not None else inferred
     origin = int(unique_frames[0])
-    if step is not None:
-        off_grid = np.flatnonzero((df["frame"].to_numpy() - origin) % step != 0)
-        if off_grid.size:
-            bad_row = df.iloc[off_grid].sort_values("row").iloc[0]
+    phase_changes = 0
+    if step is not None and check_grid:
+        grid, off = frame_grid(unique_frames, step)
+        if off.size:
+            bad_frame = int(unique_frames[off[0]])
+            starts = np.flatnonzero(np.diff(unique_frames[:off[0]]) % step) + 1  # phases begun before it
+            phase_origin = int(unique_frames[starts[-1] if starts.size else 0])
+            bad_row = df[df["frame"] == bad_frame].sort_values("row").iloc[0]
             raise DataFileError(
-                f"{path}: row {int(bad_row['row'])}: frame id {int(bad_row['frame'])} is off the frame grid "
-                f"(first frame {origin}, step {step}: ids must be {origin} + k*{step}; "
+                f"{path}: row {int(bad_row['row'])}: frame id {bad_frame} is off the frame grid "
+                f"(grid from frame {phase_origin}, step {step}: ids must be {phase_origin} + k*{step}; "
                 f"does the frame step change in this file?)")
+        phase_changes = int(np.count_nonzero(np.diff(unique_frames) % step))
         _check_step_constant(path, df, step)
+    if phase_changes:
+        logger.info("%s: the frame grid changes phase %d time(s) after an empty stretch", path, phase_changes)
     if out_of_order:
         logger.info("%s: %d rows out of frame order; sorted by frame", path, out_of_order)
     df.attrs["frame_step"] = step
     df.attrs["frame_origin"] = origin
     df.attrs["report"] = {"rows": int(len(df)), "blank_lines": int(blank.sum()) - header_lines,
-                          "rows_out_of_order": out_of_order, "frame_step": step}
+                          "rows_out_of_order": out_of_order, "frame_step": step,
+                          "frame_phase_changes": phase_changes}
     if delimiter is not None:
         df.attrs["report"].update({"delimiter": "whitespace" if sep is None else sep,
                                    "header_lines": header_lines})
     if unknown is not None:
         df.attrs["report"]["unknown_rows"] = int(unknown_xy.sum())
     return df
+
+
+def frame_grid(frames: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
+    """Grid index of each sorted distinct frame id, and the positions of ids off the grid.
+
+    Ids ``k * step`` apart are ``k`` grid steps apart. After an empty stretch longer than a step the grid may
+    restart at a new phase (BIWI's ETH annotation does, twice): the index then jumps at least 2, so no track is
+    joined across the stretch. A gap shorter than a step and not a multiple of it is off the grid."""
+    frames = np.asarray(frames, dtype=np.int64)
+    gaps = np.diff(frames)
+    on_grid = gaps % step == 0
+    jump = np.where(on_grid, gaps // step, np.maximum(gaps // step + 1, 2))
+    grid = np.concatenate([[0], np.cumsum(jump)]).astype(np.int64)
+    off = np.flatnonzero(~on_grid & (gaps < step)) + 1
+    return grid, off
+
+
+def row_grid(frame: np.ndarray, step: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row its grid index (:func:`frame_grid`), with the distinct frames and their indices (to map back)."""
+    frames = np.unique(np.asarray(frame, dtype=np.int64))
+    grid = frame_grid(frames, step)[0] if step else np.arange(frames.size, dtype=np.int64)
+    return grid[np.searchsorted(frames, frame)], frames, grid
 
 
 DELIMITER_NAMES: dict[str, str | None] = {"tab": None, "space": None, "whitespace": None, "comma": ","}

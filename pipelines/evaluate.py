@@ -83,7 +83,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
                           f"{cfg.data.get('min_peds', 2)} pedestrians; see {run_dir / 'data_report.json'}")
     record = evaluate_checkpoint(
         model, checkpoint, checkpoint_path, scorer, windows, fold, kind,
-        data_root=cfg.data.get("root") if kind == "eth_ucy" else None, n_samples=int(cfg.eval.n_samples),
+        data_root=cfg.data.get("root") if kind == "eth_ucy" else None,
+        eth_version=cfg.data.get("eth_version", "sgan"), n_samples=int(cfg.eval.n_samples),
         seed=int(seed), batch_windows=int(cfg.eval.batch_windows), max_pairs=int(cfg.eval.max_pairs),
         device=cfg.eval.device, **rules) | {
         "data_dir": str(cfg.data.get("dir")) if kind == "files" else None, "test_split": split,

@@ -265,7 +265,9 @@ def run_stage2(settings: Stage2Settings, run_dir: Path, config: dict[str, Any], 
     for split, ws in sets.items():
         log.info("%s: %d windows, %d trajectories", split, len(ws), ws.n_trajectories)
     test_set = sets["test"]
-    record: dict[str, Any] = {"fold": settings.data.fold, "data": settings.data_name, "model": settings.predictor,
+    record: dict[str, Any] = {"fold": settings.data.fold, "data": settings.data_name,
+                              "eth_version": settings.data.eth_version if settings.data_name == "eth_ucy" else None,
+                              "model": settings.predictor,
                               "fusion": None, "seed": settings.seed, "recipe": settings.recipe,
                               "study_cell": study_cell,
                               # the all-scene model has no held-out scene: it is scored on the val parts

@@ -108,12 +108,14 @@ def test_root_explicit_env_and_errors(tmp_path, monkeypatch):
 
 def test_shipped_copy_is_complete_and_md5_checked():
     sums = files._read_md5sums(D.SHIPPED_ROOT / files.MD5SUMS_NAME)
-    assert len(sums) == 3 * len(RECORDINGS)  # all_data, train and val of the 8 recordings
+    # all_data, train and val of the 8 recordings; BIWI's ETH annotation and its three parts
+    assert len(sums) == 3 * len(RECORDINGS) + 4
     for stem in RECORDINGS:
         assert {f"all_data/{stem}.txt", f"train/{stem}_train.txt", f"val/{stem}_val.txt"} <= set(sums)
     for split in ("train", "val", "test"):
         for fold in (*FOLDS, "all"):
-            assert all(p.is_file() for p in split_files(D.SHIPPED_ROOT, fold, split))
+            for version in ("sgan", "original"):
+                assert all(p.is_file() for p in split_files(D.SHIPPED_ROOT, fold, split, version))
     # the test files are the ETH/UCY variant the literature scores, Social GAN's (independent of MD5SUMS)
     data_md = {"biwi_eth": "7a5fafac2b123df3453517dc617473bb", "biwi_hotel": "805aa9b770c2c0f0af1557f105eabedd",
                "crowds_zara01": "5b026fafe9061e4a5dc77fb27d7d58c3", "crowds_zara02": "34eee2af911c36933902da0de74615f2",

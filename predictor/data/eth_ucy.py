@@ -27,6 +27,9 @@ from crowdenv.trajectory_files import (  # noqa: F401
     resolve_data_root,
     verify_md5sums,
 )
+from crowdenv.trajectory_files import row_grid
+from predictor.data.eth_original import ETH_VERSIONS, ORIGINAL_DIR
+from predictor.data.eth_original import STEM as ETH_STEM
 
 logger = logging.getLogger(__name__)
 
@@ -57,10 +60,13 @@ class DataConfig:
     frame_step: int | None = None  # None = inferred per file; if set, every file's step must equal it
     min_peds: int = 2
     cache_dir: str | None = ".cache/windows"
+    eth_version: str = "sgan"  # sgan (the literature's file) | original (BIWI's annotation, its true clock)
 
     def __post_init__(self) -> None:
         if self.fold not in VALID_FOLDS:
             raise ValueError(f"data.fold={self.fold!r} is not a fold; valid folds: {list(VALID_FOLDS)}")
+        if self.eth_version not in ETH_VERSIONS:
+            raise ValueError(f"data.eth_version={self.eth_version!r} is not one of {list(ETH_VERSIONS)}")
         for name in ("obs_len", "pred_len", "min_peds"):
             value = getattr(self, name)
             if not _is_int(value) or value < 1:
@@ -88,8 +94,8 @@ def scored_split(fold: str, split: str) -> str:
     return "val" if fold == ALL_SCENES and split == "test" else split
 
 
-def split_files(root: str | os.PathLike, fold: str, split: str) -> list[Path]:
-    """The files of one split of one fold, in a fixed order."""
+def split_files(root: str | os.PathLike, fold: str, split: str, eth_version: str = "sgan") -> list[Path]:
+    """The files of one split of one fold, in a fixed order; ETH's from ``eth_version``'s annotation."""
     if fold not in VALID_FOLDS:
         raise ValueError(f"data.fold={fold!r} is not a fold; valid folds: {list(VALID_FOLDS)}")
     if split not in SPLITS:
@@ -101,6 +107,10 @@ def split_files(root: str | os.PathLike, fold: str, split: str) -> list[Path]:
     else:
         exclude = FOLDS[fold]["exclude"] if fold in FOLDS else []
         paths = [root / split / f"{stem}_{split}.txt" for stem in RECORDINGS if stem not in exclude]
+    if eth_version not in ETH_VERSIONS:
+        raise ValueError(f"data.eth_version={eth_version!r} is not one of {list(ETH_VERSIONS)}")
+    if eth_version == "original":  # the same stems and layout, one folder down
+        paths = [root / ORIGINAL_DIR / p.relative_to(root) if p.stem.startswith(ETH_STEM) else p for p in paths]
     missing = [str(p) for p in paths if not p.is_file()]
     if missing:
         raise FileNotFoundError(f"fold {fold!r} split {split!r}: missing files {missing}")
@@ -119,11 +129,9 @@ class _FileWindows:
 def _windows_from_table(df: pd.DataFrame, config: DataConfig) -> _FileWindows:
     """Cut windows out of a validated table; vectorised over tracks and window starts."""
     seq_len = config.seq_len
-    step = df.attrs.get("frame_step")
-    origin = df.attrs.get("frame_origin", 0)
     by_track = df.sort_values(["ped", "frame"], kind="mergesort", ignore_index=True)
     ped = by_track["ped"].to_numpy()
-    grid = (by_track["frame"].to_numpy() - origin) // (step or 1)
+    grid, grid_frames, frame_grid_index = row_grid(by_track["frame"].to_numpy(), df.attrs.get("frame_step"))
     xy = by_track[["x", "y"]].to_numpy(dtype=np.float32)
     same_ped = ped[1:] == ped[:-1]
     gap = same_ped & (np.diff(grid) != 1)
@@ -162,7 +170,7 @@ def _windows_from_table(df: pd.DataFrame, config: DataConfig) -> _FileWindows:
     })
     return _FileWindows(positions=np.ascontiguousarray(positions, dtype=np.float32),
                         ped_ids=track_ped[pair_track].astype(np.int64),
-                        frame_ids=(origin + kept_starts * (step or 1)).astype(np.int64),
+                        frame_ids=grid_frames[np.searchsorted(frame_grid_index, kept_starts)].astype(np.int64),
                         counts=counts.astype(np.int64), report=report)
 
 
@@ -381,6 +389,6 @@ def load_split(config: DataConfig, split: str) -> WindowSet:
     if split not in SPLITS:
         raise ValueError(f"split={split!r} is not one of {list(SPLITS)}")
     root = resolve_data_root(config.root)
-    windows = load_files(split_files(root, config.fold, split), config)
-    windows.report.update({"fold": config.fold, "split": split, "root": str(root)})
+    windows = load_files(split_files(root, config.fold, split, config.eth_version), config)
+    windows.report.update({"fold": config.fold, "split": split, "root": str(root), "eth_version": config.eth_version})
     return windows

@@ -16,7 +16,7 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from crowdenv.trajectory_files import _separator
+from crowdenv.trajectory_files import _separator, frame_grid, row_grid
 from predictor.data.eth_ucy import (
     DataConfig,
     DataFileError,
@@ -127,8 +127,9 @@ def apply_homography(xy: np.ndarray, matrix: np.ndarray, source: str = "table") 
     return world[:, :2] / den[:, None]
 
 
-def validate_dataframe(df: pd.DataFrame, source: str = "DataFrame") -> pd.DataFrame:
-    """A caller's table checked and put in the reader's form; errors name the row and the problem."""
+def validate_dataframe(df: pd.DataFrame, source: str = "DataFrame", check_grid: bool = True) -> pd.DataFrame:
+    """A caller's table checked and put in the reader's form; errors name the row and the problem.
+    ``check_grid=False`` (resampling works on times) accepts frame ids on no grid."""
     if not isinstance(df, pd.DataFrame):
         raise TypeError(f"{source}: expected a pandas DataFrame with columns {list(COLUMNS)}, "
                         f"got {type(df).__name__}")
@@ -158,13 +159,13 @@ def validate_dataframe(df: pd.DataFrame, source: str = "DataFrame") -> pd.DataFr
     frames = np.unique(out["frame"].to_numpy())
     origin = int(frames[0])
     step = df.attrs.get("frame_step")
-    if not (isinstance(step, (int, np.integer)) and step > 0 and np.all((frames - origin) % step == 0)):
+    if not (isinstance(step, (int, np.integer)) and step > 0 and not frame_grid(frames, int(step))[1].size):
         step = None
         if frames.size > 1:
             steps, counts = np.unique(np.diff(frames), return_counts=True)
             step = int(steps[np.argmax(counts)])
-            off = np.flatnonzero((frames - origin) % step != 0)
-            if off.size:
+            off = frame_grid(frames, step)[1]
+            if off.size and check_grid:
                 raise DataFileError(f"{source}: frame id {int(frames[off[0]])} is off the frame grid (first "
                                     f"frame {origin}, most common step {step})")
     out.attrs = {"frame_step": None if step is None else int(step), "frame_origin": origin,
@@ -185,7 +186,10 @@ def subsample(df: pd.DataFrame, frame_step: int, source: str = "table") -> pd.Da
     if native is not None and frame_step % native:
         raise DataFileError(f"{source}: data.frame_step={frame_step} is not a multiple of the file's frame step "
                             f"{native} (frame ids between its consecutive frames)")
-    keep = ((df["frame"].to_numpy() - origin) % frame_step) == 0
+    if native:  # on the file's grid, phase by phase
+        keep = row_grid(df["frame"].to_numpy(), native)[0] % (frame_step // native) == 0
+    else:
+        keep = ((df["frame"].to_numpy() - origin) % frame_step) == 0
     report = dict(df.attrs.get("report", {}))
     report.update({"frame_step_kept": int(frame_step), "rows_dropped_by_frame_step": int((~keep).sum())})
     return _with_attrs(df.loc[keep, list(COLUMNS)], int(frame_step), origin, report)
@@ -198,7 +202,8 @@ def resample(df: pd.DataFrame, frame_dt: float, resample_dt: float, source: str 
     by = df.sort_values(["ped", "frame"], kind="mergesort", ignore_index=True)
     ped, frame = by["ped"].to_numpy(), by["frame"].to_numpy()
     xy = by[["x", "y"]].to_numpy(dtype=np.float64)
-    new_track = np.concatenate([[True], (ped[1:] != ped[:-1]) | (np.diff(frame) != native)])
+    # a track ends where its next sample is more than 1.5 of the file's usual gap later: times, not a grid
+    new_track = np.concatenate([[True], (ped[1:] != ped[:-1]) | (np.diff(frame) > 1.5 * native)])
     first = np.flatnonzero(new_track)
     length = np.diff(np.append(first, len(by)))
     last = first + length - 1
@@ -210,12 +215,18 @@ def resample(df: pd.DataFrame, frame_dt: float, resample_dt: float, source: str 
     n_k = np.maximum(k_last - k_first + 1, 0)
     track = np.repeat(np.arange(first.size), n_k)
     k = k_first[track] + np.arange(int(n_k.sum())) - np.repeat(np.cumsum(n_k) - n_k, n_k)
-    s = (k - u_first[track]) / (native * scale)  # position inside the track, in samples
-    s = np.clip(s, 0.0, (length[track] - 1).astype(np.float64))
-    i0 = np.minimum(np.floor(s + TIME_TOLERANCE).astype(np.int64), length[track] - 1)
-    frac = np.clip(s - i0, 0.0, 1.0)
-    i1 = np.minimum(i0 + 1, length[track] - 1)
-    pos = xy[first[track] + i0] * (1.0 - frac)[:, None] + xy[first[track] + i1] * frac[:, None]
+    # each grid time between the two samples around it, by their own times (samples need not be evenly spaced):
+    # one sorted key, tracks laid end to end, so a single searchsorted serves every track
+    u = (frame - origin) * scale
+    row_track = np.repeat(np.arange(first.size), length)
+    span = float(u.max() - u.min()) + 2.0 if u.size else 2.0
+    key = u + row_track * span
+    query = k + track * span
+    i1 = np.clip(np.searchsorted(key, query - TIME_TOLERANCE), first[track], last[track])
+    i0 = np.maximum(i1 - 1, first[track])
+    width = key[i1] - key[i0]
+    frac = np.where(width > 0, np.clip((query - key[i0]) / np.where(width > 0, width, 1.0), 0.0, 1.0), 0.0)
+    pos = xy[i0] * (1.0 - frac)[:, None] + xy[i1] * frac[:, None]
     ratio = resample_dt / frame_dt
     whole = abs(ratio - round(ratio)) < 1e-6 * max(1.0, ratio)
     step = int(round(ratio)) if whole else 1
@@ -241,7 +252,7 @@ def resample(df: pd.DataFrame, frame_dt: float, resample_dt: float, source: str 
 def prepare_table(df: pd.DataFrame, config: FilesConfig, source: str = "table",
                   homography: np.ndarray | None = None) -> pd.DataFrame:
     """Homography, then frame_step subsampling or resampling, as the module docstring orders them."""
-    df = validate_dataframe(df, source)
+    df = validate_dataframe(df, source, check_grid=config.resample_dt is None)
     matrix = homography if homography is not None else (
         load_homography(config.homography) if config.homography else None)
     if matrix is not None:
@@ -264,7 +275,7 @@ def read_file(path: str | os.PathLike, config: FilesConfig | None = None,
     if Path(path).suffix.lower() == NDJSON_SUFFIX:
         table = validate_dataframe(read_ndjson(path), str(path))
     else:
-        table = read_trajectory_file(path, None, config.delimiter)
+        table = read_trajectory_file(path, None, config.delimiter, check_grid=config.resample_dt is None)
     return prepare_table(table, config, str(path), homography)
 
 

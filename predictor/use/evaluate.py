@@ -18,7 +18,7 @@ def evaluate_checkpoint(model: SocialLSTM, checkpoint: dict[str, Any], checkpoin
                         windows: WindowSet, fold: str, kind: str, data_root: str | None, n_samples: int,
                         seed: int, batch_windows: int, max_pairs: int, device: str, best_of: str,
                         sampled_cv: tuple[float, float] | None, per_type: PerTypeSettings | None,
-                        separation: SeparationSettings) -> dict[str, Any]:
+                        separation: SeparationSettings, eth_version: str = "sgan") -> dict[str, Any]:
     """``pipelines.evaluate``'s record of ``windows`` (``kind``: files or eth_ucy) without where it ran.
     Sampled CV's spreads, unless given, are chosen on training windows: the fold's, or for your own files
     every ETH/UCY scene's (``data_root``: the ETH/UCY folder, None for the default); the record says which."""
@@ -26,7 +26,7 @@ def evaluate_checkpoint(model: SocialLSTM, checkpoint: dict[str, Any], checkpoin
                     else "train split" if kind == "eth_ucy" else "all scenes' train split")
     if sampled_cv is None:
         train = load_split(DataConfig(fold=fold if kind == "eth_ucy" else ALL_SCENES,
-                                      root=str(resolve_data_root(data_root))), "train")
+                                      root=str(resolve_data_root(data_root)), eth_version=eth_version), "train")
         sampled_cv = fit_sampled_cv(train.observed(), train.future(), n_samples, SAMPLED_CV_SEED)
     result = evaluation_record(model, windows, scorer, sampled_cv=sampled_cv, n_samples=n_samples, seed=seed,
                                batch_windows=batch_windows, max_pairs=max_pairs, device=device, best_of=best_of,
@@ -37,7 +37,8 @@ def evaluate_checkpoint(model: SocialLSTM, checkpoint: dict[str, Any], checkpoin
     scorer_label = None if scorer is None else limited_label(
         scorer.source["kind"] if scorer.source["kind"] in ("random", "distance") else scorer.source["path"],
         scorer.nearest_k)
-    return {"fold": fold, "data": kind, "model": "social_lstm", "fusion": model.config.fusion, "seed": seed,
+    return {"fold": fold, "data": kind, "eth_version": eth_version if kind == "eth_ucy" else None,
+            "model": "social_lstm", "fusion": model.config.fusion, "seed": seed,
             "recipe": "improved" if model.config.stepwise_frames else "paper", **result,
             "checkpoint": str(checkpoint_path), "checkpoint_epoch": checkpoint.get("epoch"),
             "scorer": scorer_label, "scorer_fingerprint": checkpoint.get("scorer_fingerprint")}
