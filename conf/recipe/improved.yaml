@@ -21,6 +21,9 @@ predictor:
   reflect_average: true     # the scene and its mirror image averaged: exact reflection equivariance
   still_speed: 0.05         # m/s: observed speeds all below it = standing, their last observed step continued
   social_motion: true       # each neighbour's exact offset and relative step in the social tensor
+  denoise_last: 5           # at prediction (not in training): in a scene whose observed second differences
+  #                           anti-correlate (hand-clicked tracks: BIWI's ETH and HOTEL), each walker's last 5
+  #                           observed positions on their least-squares line (predictor/model/denoise.py)
 modes:
   k: 20                     # a 20-hypothesis head fitted on the trained encoder (predictor/model/modes.py), the 20
   #                           samples of best-of-20 and predict's n_samples; the mean rollout is unchanged

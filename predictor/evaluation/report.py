@@ -51,8 +51,11 @@ class ReportError(ValueError):
 
 
 def fold_key(record: dict[str, Any]) -> str:
-    """A run's test set: its fold on recorded people, ``<fold>@<solver>`` on simulated crowds (never pooled)."""
+    """A run's test set: its fold on recorded people, ``<fold>@<solver>`` on simulated crowds, ``<fold>@eth
+    original`` where ETH's files were BIWI's annotation (never pooled with Social GAN's)."""
     dataset = simulated_dataset(record)
+    if dataset is None and record.get("eth_version") == "original":
+        dataset = "eth original"
     return record["fold"] if dataset is None else f"{record['fold']}@{dataset}"
 
 

@@ -77,6 +77,7 @@ class ModelConfig(PlainDict):
     mode_scale: bool = False  # the head scales its residuals by a learned factor read from the observed speed
     crowd_dim: int = 50  # fusion=crowd: the width of the scorer's crowd embedding
     finetune_scorer: bool = False  # the model trains its own copy of the scorer (frame=local; not fusion=none)
+    denoise_last: int = 0  # at prediction: hand-clicked scenes' last N observed positions on their line (0 = off)
 
     def __post_init__(self) -> None:
         if self.fusion not in FUSIONS:
@@ -93,7 +94,9 @@ class ModelConfig(PlainDict):
         if self.still_speed > 0 and not self.cv_residual:
             raise ValueError("predictor.still_speed > 0 needs predictor.cv_residual=true (a standing pedestrian "
                              "is predicted by constant velocity, i.e. still)")
-        self.require_integers("predictor", 0, "modes")
+        self.require_integers("predictor", 0, "modes", "denoise_last")
+        if self.denoise_last == 1:
+            raise ValueError("predictor.denoise_last must be 0 (off) or >= 2 (a line needs two points), got 1")
         self.require_integers("predictor", 1, "mode_steps", "mode_hidden", "crowd_dim")
         if self.modes == 1 or (self.modes and self.frame != "local"):
             raise ValueError(f"predictor.modes must be 0 or >= 2 and needs predictor.frame=local (the `improved` "

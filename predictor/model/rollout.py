@@ -13,6 +13,7 @@ import torch
 from torch import Tensor
 
 from predictor.model.batching import make_batch, size_sorted_batches
+from predictor.model.denoise import denoise_observed
 from predictor.model.improved import draw_trajectories, gaussian_from_covariance, local_rollout
 from predictor.model.modes import hypotheses
 from predictor.model.network import PairIndex, RolloutResult, SocialLSTM
@@ -60,10 +61,18 @@ def sample_rollouts(model: SocialLSTM, positions: Tensor, pairs: PairIndex, scor
 
 @torch.no_grad()
 def predict(model: SocialLSTM, windows: Any, scorer: Any, batch_windows: int = 256, max_pairs: int = 400_000,
-            n_samples: int = 0, seed: int = 0, device: str = "cpu") -> tuple[np.ndarray, np.ndarray | None]:
+            n_samples: int = 0, seed: int = 0, device: str = "cpu",
+            denoise: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """Deterministic rollouts (N, pred_len, 2) and with n_samples sampled ones (n_samples, N, pred_len, 2): a
-    multimodal head's most likely hypotheses, else draws of the rollout's Gaussians."""
+    multimodal head's most likely hypotheses, else draws of the rollout's Gaussians. ``denoise``: the model's
+    input filter (``denoise_last``) on; training's validation turns it off, the fit being judged on the tracks as
+    annotated."""
     obs_len, pred_len, dt = int(windows.obs_len), int(windows.pred_len), float(windows.dt)
+    if denoise and model.config.denoise_last:
+        positions = np.array(windows.positions, copy=True)  # only the observed frames are read, and only they change
+        positions[:, :obs_len] = denoise_observed(positions[:, :obs_len], windows.window_start,
+                                                  model.config.denoise_last)
+        windows = dataclasses.replace(windows, positions=positions)
     N = windows.positions.shape[0]
     det = np.zeros((N, pred_len, 2), dtype=np.float32)
     samples = np.zeros((n_samples, N, pred_len, 2), dtype=np.float32) if n_samples else None

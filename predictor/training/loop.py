@@ -163,7 +163,7 @@ def train(model_cfg: ModelConfig, train_cfg: TrainConfig, train_set: Any, val_se
             count += n
         train_loss = total / max(count, 1)
         det, _ = predict(model, val_set, scorer, train_cfg.eval_batch_windows, train_cfg.eval_max_pairs, 0,
-                         device=device)
+                         device=device, denoise=False)
         truth = val_set.positions[:, val_set.obs_len:]
         val_ade, val_fde = metrics.ade(det, truth), metrics.fde(det, truth)
         val_col = metrics.collision_rate(det, val_set.window_start)  # Col-I of the validation rollout

@@ -25,6 +25,7 @@ from attention_rl.scorer import SHIPPED_SCORER, FrozenScorer, load_scorer
 from predictor.data.ndjson import NDJSON_SUFFIX, write_ndjson
 from predictor.data.own_files import FilesConfig, Scenes, observed_scenes, prepare_table, read_file
 from predictor.evaluation.separation import SeparationSettings, separate
+from predictor.model.denoise import denoise_observed
 from predictor.model.modes import hypotheses
 from predictor.model.network import Gaussian2D, PairIndex, RolloutResult, SocialLSTM
 from predictor.model.rollout import rollout, sample_rollouts
@@ -256,10 +257,11 @@ class Predictor:
         probability = np.full((n_samples, n), 1.0 / max(n_samples, 1), dtype=np.float64)
         generator = torch.Generator(device=self.device).manual_seed(0)  # the same draws on every call
         starts = scenes.starts
+        observed = denoise_observed(scenes.positions, starts, self.model.config.denoise_last)  # the model's input filter
         for a, b in _chunks(scenes.sizes):
             rows = np.arange(starts[a], starts[b])
             pairs = PairIndex.from_sizes(scenes.sizes[a:b]).to(self.device)
-            obs = torch.from_numpy(scenes.positions[rows]).to(self.device)
+            obs = torch.from_numpy(np.ascontiguousarray(observed[rows])).to(self.device)
             result, gaussian, _ = rollout_with_gaussians(self.model, obs, pairs, self.scorer, obs_len, pred_len, dt)
             means = result.predictions
             if self.separation.on:

@@ -1,6 +1,7 @@
 """Paired differences of one attention-study cell against another, with the figures the study report leaves out.
 
     python results/social/paired.py social_crowd_tuned_overlay social_crowd_tuned [--seeds 0,1,2]
+    python results/social/paired.py 'eth_clock/runs/{fold}_seed{seed}' social_crowd_tuned --by-fold
     python results/social/paired.py 'social/runs/motion/{fold}_w1.0_seed{seed}' \
         'social/runs/collision/{fold}_w0.0_seed{seed}' --seeds 0
 
@@ -46,6 +47,7 @@ def main() -> None:
     parser.add_argument("treatment")
     parser.add_argument("control")
     parser.add_argument("--seeds", default="0,1,2")
+    parser.add_argument("--by-fold", action="store_true", help="also each fold's difference, paired over seeds")
     args = parser.parse_args()
     runs = {row["run"]: figures(row) for table in sorted(RESULTS.glob("*/runs.jsonl")) for row in read_table(table)
             if row.get("model") == "social_lstm"}
@@ -64,15 +66,20 @@ def main() -> None:
                 print(f"seed {seed} five-fold {name}: " + ", ".join(
                     f"{f} {100 * v:.2f} %" if f.endswith("col") or f == "col_pred" else f"{f} {v:.4f}"
                     for f, v in means.items()))
-    for f in FIGURES:
-        t = np.array([p[2][f] for p in pairs])
-        c = np.array([p[3][f] for p in pairs])
-        if f in ("col_pred", "val_col"):
-            mean, lo, hi, _ = paired_interval(100.0 * (t - c))
-            print(f"{f}: {mean:+.2f} points [{lo:+.2f}, {hi:+.2f}]")
-        else:
-            mean, lo, hi, _ = paired_interval(100.0 * (t - c) / c)
-            print(f"{f}: {mean:+.2f} % [{lo:+.2f}, {hi:+.2f}]")
+    groups = [("all pairs", pairs)]
+    if args.by_fold:
+        groups += [(fold, [p for p in pairs if p[0] == fold]) for fold in FOLDS if any(p[0] == fold for p in pairs)]
+    for label, group in groups:
+        print(f"{label} ({len(group)} pairs):")
+        for f in FIGURES:
+            t = np.array([p[2][f] for p in group])
+            c = np.array([p[3][f] for p in group])
+            if f in ("col_pred", "val_col"):
+                mean, lo, hi, _ = paired_interval(100.0 * (t - c))
+                print(f"  {f}: {mean:+.2f} points [{lo:+.2f}, {hi:+.2f}]")
+            else:
+                mean, lo, hi, _ = paired_interval(100.0 * (t - c) / c)
+                print(f"  {f}: {mean:+.2f} % [{lo:+.2f}, {hi:+.2f}]  ({np.mean(t):.4f} against {np.mean(c):.4f})")
 
 
 if __name__ == "__main__":
