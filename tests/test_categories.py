@@ -130,11 +130,12 @@ def test_per_type_figures_are_the_masked_figures_and_cover_everyone() -> None:
         "baselines"]["linear"]["n"]
 
 
-@pytest.mark.parametrize("fold", ["eth", "hotel", "univ", "zara1", "zara2", "all"])
-def test_the_shipped_categories_cover_every_test_split(fold: str) -> None:
+@pytest.mark.parametrize("fold,eth_version", [(f, "sgan") for f in ("eth", "hotel", "univ", "zara1", "zara2", "all")]
+                         + [("eth", "original"), ("all", "original")])
+def test_the_shipped_categories_cover_every_test_split(fold: str, eth_version: str) -> None:
     """A change of the rules, the package version or the windows needs the shipped entries made again."""
     from predictor.data.eth_ucy import DataConfig, load_split
     from predictor.evaluation.categories import shipped
 
-    status = shipped(load_split(DataConfig(fold=fold), "test"))
+    status = shipped(load_split(DataConfig(fold=fold, eth_version=eth_version), "test"))
     assert status and all(status.values()), status

@@ -25,7 +25,6 @@ train:
   augment: reflect
 modes:
   k: 20
-  loss: wta
   hidden: 128
   epochs: 40
   lr: 0.002
@@ -75,6 +74,7 @@ data:
   frame_step: null
   min_peds: 2
   cache_dir: ${hydra:runtime.cwd}/.cache/windows
+  eth_version: sgan
   name: eth_ucy
 predictor:
   fusion: crowd
@@ -97,6 +97,7 @@ predictor:
   mode_scale: false
   crowd_dim: 50
   finetune_scorer: true
+  denoise_last: 5
   name: social_lstm
 recipe_name: improved
 preset_name: paper

@@ -24,7 +24,6 @@ train:
   augment: reflect
 modes:
   k: 20
-  loss: wta
   hidden: 128
   epochs: 40
   lr: 0.002
@@ -74,6 +73,7 @@ data:
   frame_step: null
   min_peds: 2
   cache_dir: ${hydra:runtime.cwd}/.cache/windows
+  eth_version: sgan
   name: eth_ucy
 predictor:
   fusion: none
@@ -96,6 +96,7 @@ predictor:
   mode_scale: false
   crowd_dim: 50
   finetune_scorer: true
+  denoise_last: 5
   name: social_lstm
 recipe_name: improved
 preset_name: paper

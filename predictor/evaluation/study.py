@@ -82,6 +82,7 @@ def variant_tags(record: dict[str, Any]) -> list[str]:
     tags += [f"lr {float(lr):g}"] if improved and lr is not None and float(lr) != IMPROVED_LR else []
     # fusion=none reads no scorer, so the recipe's finetune_scorer means nothing there (ModelConfig drops it)
     tags += ["finetuned"] if predictor.get("finetune_scorer") and predictor.get("fusion") != "none" else []
+    tags += [f"denoise {int(predictor['denoise_last'])}"] if predictor.get("denoise_last") else []
     side = predictor.get("neighborhood_size")
     return tags + ([f"grid {float(side):g} m"] if side is not None and float(side) != DEFAULT_GRID_SIDE else [])
 
