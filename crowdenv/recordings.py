@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from crowdenv.trajectory_files import read_trajectory_file, resolve_data_root, row_grid
+from crowdenv.trajectory_files import (ETH_VERSIONS, ORIGINAL_DIR, read_trajectory_file, resolve_data_root,
+                                      row_grid)
 
 REPLAY_MODES = ("replay", "react")
 EGO_KINDS = ("robot", "pedestrian")
@@ -34,6 +35,7 @@ class ReplayConfig:
     react_distance: float | None = None
     fold: str | None = None
     data_root: str | None = None  # None: ETH_UCY_ROOT, else the copy shipped with the project
+    eth_version: str = "sgan"     # biwi_eth from Social GAN's file or from BIWI's annotation (its true clock)
     rotate: bool = True           # turn each episode's scene by a random angle about its centre
     min_ego_travel: float = 3.0   # m a pedestrian ego must walk in its clip
     min_ego_time: float = 5.0     # s a pedestrian ego must stay in the scene
@@ -50,6 +52,9 @@ class ReplayConfig:
             raise ValueError(f"EnvConfig.replay.recordings: unknown {unknown}; choose from {list(RECORDINGS)}")
         if self.mode not in REPLAY_MODES:
             raise ValueError(f"EnvConfig.replay.mode must be one of {list(REPLAY_MODES)}, got {self.mode!r}")
+        if self.eth_version not in ETH_VERSIONS:
+            raise ValueError(f"EnvConfig.replay.eth_version must be one of {list(ETH_VERSIONS)}, "
+                             f"got {self.eth_version!r}")
         if self.ego not in EGO_KINDS:
             raise ValueError(f"EnvConfig.replay.ego must be one of {list(EGO_KINDS)}, got {self.ego!r}")
         if self.fold is not None and self.fold not in FOLD_TEST_SCENES:
@@ -123,10 +128,13 @@ class Recording:
         return out
 
 
-def load_recording(name: str, data_root: str | None = None) -> Recording:
-    """One ETH/UCY recording, read as stage 2 reads it, on a dense (frame, pedestrian) grid."""
-    root = resolve_data_root(data_root)
-    path = Path(root) / "all_data" / f"{name}.txt"
+def load_recording(name: str, data_root: str | None = None, eth_version: str = "sgan") -> Recording:
+    """One ETH/UCY recording, read as stage 2 reads it, on a dense (frame, pedestrian) grid (biwi_eth from
+    ``eth_version``'s files: both are at 0.4 s a frame step)."""
+    root = Path(resolve_data_root(data_root))
+    if eth_version == "original" and name == "biwi_eth":
+        root = root / ORIGINAL_DIR
+    path = root / "all_data" / f"{name}.txt"
     if not path.exists():
         raise FileNotFoundError(f"replay recording {name}: {path} does not exist")
     table = read_trajectory_file(path)

@@ -34,7 +34,8 @@ class ReplayEnv(CrowdEnv):
         if self.config.scenario != REPLAY_SCENARIO:
             raise ValueError(f"ReplayEnv needs scenario={REPLAY_SCENARIO!r}, got {self.config.scenario!r}")
         replay = self.config.replay
-        self.recordings: list[Recording] = [load_recording(name, replay.data_root) for name in replay.recordings]
+        self.recordings: list[Recording] = [load_recording(name, replay.data_root, replay.eth_version)
+                                             for name in replay.recordings]
         self._clip_steps = self._num_steps_limit + 2  # positions at steps 0..S and one beyond (velocities)
         for rec in self.recordings:
             if not np.isfinite(rec.positions).any():

@@ -19,6 +19,10 @@ REQUIRED_SUBDIRS: tuple[str, ...] = ("all_data", "train", "val")
 # crowdenv/, the layout a clone and an installed wheel share.
 SHIPPED_ROOT = Path(__file__).resolve().parent.parent / "predictor" / "datasets" / "eth_ucy"
 MD5SUMS_NAME = "MD5SUMS"
+# ETH in two versions: Social GAN's files (the literature's) or BIWI's own annotation on its true clock, whose
+# files keep the same names one folder down (predictor.data.eth_original writes them)
+ETH_VERSIONS = ("sgan", "original")
+ORIGINAL_DIR = "eth_original"
 _NON_FINITE_WORDS = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"}
 _COLUMNS = ("frame", "ped", "x", "y")
 # ids are read as float64: beyond 2**53 they are no longer exact, so they are refused, not changed

@@ -154,3 +154,15 @@ def test_resampling_needs_no_grid(tmp_path):
     eth = read_file(ORIGINAL / "all_data" / "biwi_eth.txt",
                     FilesConfig(dir=str(ORIGINAL), frame_dt=1 / 15, resample_dt=0.4))
     assert eth.attrs["report"]["resample"]["rows_in"] == 8908
+
+
+def test_replay_reads_either_version_on_its_clock():
+    from crowdenv.recordings import ReplayConfig, load_recording
+
+    sgan, original = (load_recording("biwi_eth", eth_version=v) for v in ("sgan", "original"))
+    assert sgan.positions.shape[1] == original.positions.shape[1] == 360
+    # the same stretch of time on both clocks (0.4 s a frame step), the original with 5/3 as many frames
+    assert original.duration == pytest.approx((12381 - 780) / 15, abs=0.5)
+    assert sgan.duration == pytest.approx((12380 - 780) / 25, abs=0.5)
+    with pytest.raises(ValueError, match=r"replay\.eth_version must be one of \['sgan', 'original'\]"):
+        ReplayConfig(eth_version="old", recordings=["uni_examples"])

@@ -17,6 +17,7 @@ replay:
   react_distance: null  # react only: m; null = every human reacts from its start, else once the ego came this near
   fold: null            # the stage 2 fold a run belongs to (needed to use a recording some fold tests on)
   data_root: null       # null: ETH_UCY_ROOT, else the copy shipped with the project
+  eth_version: sgan     # biwi_eth from Social GAN's file (its time 1.67x fast) | original (BIWI's, the true clock)
   rotate: true          # each episode's scene turned by a random angle about its centre
   min_ego_travel: 3.0   # m a pedestrian ego must walk in its clip
   min_ego_time: 5.0     # s a pedestrian ego stays in the scene

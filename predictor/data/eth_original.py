@@ -16,10 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from crowdenv.trajectory_files import SHIPPED_ROOT, DataFileError
-
-ETH_VERSIONS = ("sgan", "original")
-ORIGINAL_DIR = "eth_original"  # under the data root, beside all_data/, train/ and val/
+from crowdenv.trajectory_files import ORIGINAL_DIR, SHIPPED_ROOT, DataFileError
 OBSMAT_NAME = "obsmat.txt"
 # obsmat.txt's columns (BIWI's README): pos_z and v_z are unused (0); velocities in m/s
 OBSMAT_COLUMNS = ("frame", "ped", "x", "z", "y", "vx", "vz", "vy")

@@ -27,8 +27,7 @@ from crowdenv.trajectory_files import (  # noqa: F401
     resolve_data_root,
     verify_md5sums,
 )
-from crowdenv.trajectory_files import row_grid
-from predictor.data.eth_original import ETH_VERSIONS, ORIGINAL_DIR
+from crowdenv.trajectory_files import ETH_VERSIONS, ORIGINAL_DIR, row_grid
 from predictor.data.eth_original import STEM as ETH_STEM
 
 logger = logging.getLogger(__name__)

@@ -257,7 +257,8 @@ class Predictor:
         probability = np.full((n_samples, n), 1.0 / max(n_samples, 1), dtype=np.float64)
         generator = torch.Generator(device=self.device).manual_seed(0)  # the same draws on every call
         starts = scenes.starts
-        observed = denoise_observed(scenes.positions, starts, self.model.config.denoise_last)  # the model's input filter
+        # the model's input filter for hand-clicked tracks (predictor.model.denoise)
+        observed = denoise_observed(scenes.positions, starts, self.model.config.denoise_last)
         for a, b in _chunks(scenes.sizes):
             rows = np.arange(starts[a], starts[b])
             pairs = PairIndex.from_sizes(scenes.sizes[a:b]).to(self.device)

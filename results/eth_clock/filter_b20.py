@@ -1,6 +1,6 @@
 """Best-of-20 on validation with the input filter off and on (the head's 20 hypotheses read the same filtered input
 as the mean): python results/eth_clock/filter_b20.py eth,hotel,univ,zara1,zara2 > results/eth_clock/filter_b20.txt"""
-import dataclasses, sys, numpy as np, torch
+import dataclasses, sys, torch
 torch.set_num_threads(1)
 from predictor.data.eth_ucy import DataConfig, load_split
 from predictor.model.rollout import predict
