@@ -1,15 +1,12 @@
-"""The input filter for hand-clicked tracks: the noise test, the line, the gate, and that it reads no future frame."""
+"""The input filter for hand-clicked tracks: the noise test, the line, the gate (its no-future proof: test_leakage)."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
-from _stage2_synth import synthetic_windows
 
 from predictor.data.eth_ucy import DataConfig, load_split
 from predictor.model.denoise import denoise_observed, lag_one_correlation, line_through_last
-from predictor.model.network import ModelConfig, SocialLSTM
-from predictor.model.rollout import predict
+from predictor.model.network import ModelConfig
 
 OBS = 8
 
@@ -67,20 +64,3 @@ def test_hand_clicked_scenes_are_told_from_splines():
     noisy = lag_one_correlation(windows.observed(), windows.window_start) < 0
     biwi = np.char.startswith(windows.file_stem.astype(str), "biwi")
     assert noisy[biwi].mean() > 0.75 and noisy[~biwi].mean() < 0.05
-
-
-def test_prediction_with_the_filter_reads_no_future_frame():
-    windows = synthetic_windows([3, 6, 2, 5], seed=11, area=4.0)
-    rng = np.random.default_rng(3)
-    windows.positions[:, :OBS] += rng.normal(0, 0.05, size=windows.positions[:, :OBS].shape).astype(np.float32)
-    torch.manual_seed(0)
-    model = SocialLSTM(ModelConfig(fusion="none", frame="local", cv_residual=True, denoise_last=5))
-    corrupted = windows.subset(np.arange(len(windows)))
-    corrupted.positions[:, OBS:] = np.nan
-    det_a, samples_a = predict(model, windows, None, batch_windows=2, n_samples=3, seed=1)
-    det_b, samples_b = predict(model, corrupted, None, batch_windows=2, n_samples=3, seed=1)
-    assert np.isfinite(det_a).all()
-    assert np.array_equal(det_a.view(np.int32), det_b.view(np.int32))
-    assert np.array_equal(samples_a.view(np.int32), samples_b.view(np.int32))
-    raw, _ = predict(model, windows, None, batch_windows=2, denoise=False)
-    assert not np.allclose(raw, det_a)  # the gate fired on the jittered scenes

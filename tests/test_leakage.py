@@ -156,8 +156,24 @@ def test_sampled_rollouts_ignore_future_frames(fusion, recipe, windows):
 @pytest.mark.parametrize("fusion", ["embed", "none"])
 def test_evaluation_path_ignores_future_frames(fusion, recipe, windows):
     """predict() (used by evaluate and validation) on a WindowSet whose futures are NaN."""
-    model = _model(fusion, recipe)
-    scorer = random_scorer(7) if fusion != "none" else None
+    _assert_predict_ignores_future(_model(fusion, recipe), windows, random_scorer(7) if fusion != "none" else None)
+
+
+def test_evaluation_path_with_the_input_filter_ignores_future_frames(windows):
+    """The filter for hand-clicked tracks (predictor.model.denoise) on jittered scenes: it fires, and reads no
+    future frame."""
+    jittered = windows.subset(np.arange(len(windows)))
+    rng = np.random.default_rng(3)
+    jittered.positions[:, :OBS] += rng.normal(0, 0.05, size=jittered.positions[:, :OBS].shape).astype(np.float32)
+    torch.manual_seed(0)
+    model = SocialLSTM(ModelConfig(fusion="none", frame="local", cv_residual=True, denoise_last=5))
+    filtered = _assert_predict_ignores_future(model, jittered, None)
+    raw, _ = predict(model, jittered, None, batch_windows=2, denoise=False)
+    assert not np.allclose(raw, filtered)  # the gate fired on the jittered scenes
+
+
+def _assert_predict_ignores_future(model, windows, scorer) -> np.ndarray:
+    """predict() on ``windows`` and on a copy whose futures are NaN: bit-identical means and samples."""
     corrupted = windows.subset(np.arange(len(windows)))
     corrupted.positions[:, OBS:] = np.nan
     det_a, samp_a = predict(model, windows, scorer, batch_windows=2, n_samples=3, seed=1)
@@ -165,3 +181,4 @@ def test_evaluation_path_ignores_future_frames(fusion, recipe, windows):
     assert np.isfinite(det_a).all()
     assert np.array_equal(det_a.view(np.int32), det_b.view(np.int32))
     assert np.array_equal(samp_a.view(np.int32), samp_b.view(np.int32))
+    return det_a
